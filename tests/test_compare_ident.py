@@ -266,3 +266,66 @@ def test_peak_amplitude_equals_the_direct_sum():
         n_f = 41 if trial % 3 else int(rng.integers(1, 60))
         assert peak_amplitude(x, dt, f0, n_f=n_f) == pytest.approx(direct(x, dt, f0, n_f=n_f),
                                                                    rel=1e-11)
+
+
+def test_split_by_label_separates_chained_modes():
+    """Two modes 0.7 % apart (174.84, 176.04 Hz) resolved at the high orders and
+    one pole between them at the low orders chain within 0.5 % into one group;
+    the split gives the two modes, each without the low orders' pole."""
+    from bajadyn.compare.ident import _cluster, _split_by_label
+    low = [(o, 175.45 + 0.01 * k) for k, o in enumerate(range(4, 40, 4))]
+    high = [(o, f + 1e-3 * k) for k, o in enumerate(range(40, 120, 4))
+            for f in (174.84, 176.04)]
+    orders = [o for o, _ in low + high]
+    f = np.array([v for _, v in low + high])
+    groups = _cluster(f, 0.005)
+    assert len(groups) == 1
+    parts = _split_by_label(f, orders, groups[0], min_repeat=5)
+    medians = sorted(float(np.median(f[g])) for g in parts)
+    assert medians == pytest.approx([174.85, 176.05], abs=0.02)
+    # one pole per order in each part
+    assert all(len({orders[k] for k in g}) == len(g) for g in parts)
+    # a sporadic second pole of one order does not split a mode
+    single = [(o, 100.0 + 1e-3 * o) for o in range(4, 120, 4)] + [(60, 100.3)]
+    f1 = np.array([v for _, v in single])
+    assert len(_split_by_label(f1, [o for o, _ in single], list(range(f1.size)), 5)) == 1
+
+
+def test_modal_coherence_tells_a_hit_from_a_mode():
+    """A free decay's modes have modal amplitude coherence 1; the poles ERA
+    fits to a pulse in the middle of the window have less than 0.99."""
+    from bajadyn.compare.ident import hankel_basis, modal_coherence, _freq_damp
+    dt = 1e-3
+    t = np.arange(1500) * dt
+    y = sum(a * np.exp(-0.01 * 2 * np.pi * f * t) * np.sin(2 * np.pi * f * t)
+            for a, f in ((1.0, 23.0), (0.5, 61.0)))
+    s, coh = modal_coherence(y, 300, hankel_basis(y, 300), 4, dt)
+    # sigma = 0.01 w_d: undamped f = f_d sqrt(1 + 1e-4)
+    f, _ = _freq_damp(s)
+    assert np.sort(f[s.imag > 0]) == pytest.approx(np.array([23.0, 61.0]) * math.sqrt(1 + 1e-4),
+                                                  rel=1e-8)
+    assert coh.min() > 1 - 1e-9
+    y_hit = y + 0.3 * np.exp(-((t - 0.6) / 0.004) ** 2)
+    s, coh = modal_coherence(y_hit, 300, hankel_basis(y_hit, 300), 40, dt)
+    f, z = _freq_damp(s)
+    mode = np.array([np.min(np.abs(fk - np.array([23.0, 61.0]))) < 0.05 and zk < 0.02
+                     for fk, zk in zip(f, z)])
+    assert mode.sum() >= 2 and np.all(coh[mode] > 0.99)
+    assert np.all(coh[~mode & (s.imag > 0)] < 0.99)
+
+
+def test_clean_records_resolve_close_modes():
+    """Noise-free records (a simulation's) of two modes 0.7 % apart among four:
+    identified to order 300 (a note says so), both within 0.05 %, nothing spurious.
+    At orders up to 120 they came out as one pole between them."""
+    truth = np.array([31.0, 174.84, 176.04, 240.0])
+    phi = np.array([[0.3, 0.25, 0.2, 0.1], [0.1, 0.3, 0.12, 0.2], [0.25, 0.05, 0.28, 0.1]])
+    chs = [labgen.LabChannel(name=f"c{k + 1}", grid=k + 1, direction="z", residue=phi[k] ** 2,
+                             noise=0.0, offset=0.01, rolloff_hz=100.0) for k in range(3)]
+    rng = np.random.default_rng(2)
+    recs = [labgen.record(truth, 0.012, c, rng=rng) for c in chs]
+    idn = identify([RecordIn(c.name, r.t, r.a) for c, r in zip(chs, recs)])
+    assert any("clean record" in n for n in idn.notes)
+    found = np.array([m.f_hz for m in idn.modes])
+    assert found.size == truth.size, found
+    assert np.max(np.abs(found / truth - 1.0)) <= 5e-4, found

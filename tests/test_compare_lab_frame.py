@@ -6,7 +6,8 @@ noise of a fraction of the peak) compared with the model itself must give an
 error <= 0.02 at every noise level (the issue's bound; ERA's frequency scatter
 here is ~0.1 %, so 0.02 leaves room for a mis-paired close pair, which would
 cost ~0.04 on its own). Measured: 0.0005-0.0009 at 0.5-5 % noise (seeds 1-5);
-0.079 without noise (xfail below).
+4e-5 without noise (68 modes to 400 Hz, clusters 0.2-1 % apart resolved: a clean
+record is identified at ERA order 300, see bajadyn.compare.ident; was 0.079).
 
 The frame: scripts/make_frame.py with 0.1 m elements: 437 GRIDs, 466 CBEAMs,
 clamped at the rear, 9 modes below 100 Hz.
@@ -57,10 +58,7 @@ def _lab_set(frame, out, noise, seed, cfc=None):
 
 
 @pytest.mark.parametrize("noise", [
-    pytest.param(0.0, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=(
-        "known limitation: without noise the records support 46 modes up to 400 Hz, each "
-        "identified within 0.3 %, but in the clusters near 245-250 and 274-278 Hz (modes "
-        "0.6-1.2 % apart) the fitted amplitudes mix, so their pairing fails: error 0.079"))]),
+    pytest.param(0.0, marks=pytest.mark.slow),
     pytest.param(0.005, marks=pytest.mark.slow),
     pytest.param(0.02, marks=pytest.mark.slow),
     0.05])

@@ -40,6 +40,13 @@ A mode is reported only when
    ``min_channels`` channels (2 when there are two or more usable
    channels) whose frequencies agree within ``df_rel``.
 
+A chained group of poles (criteria 1 and 3) holding two poles of one order or
+two modes of one channel is split (:func:`_split_by_label`). A record cleaner than orders up
+to 120 resolve (its Hankel rank, :func:`signal_rank`) is analysed to order 300,
+with the top order's out-of-band poles fitted as nuisance terms, a noise floor
+of at least ``DYNAMIC_RANGE`` of its spectral peak, and the modal amplitude
+coherence (:func:`modal_coherence`) as a further test of each pole.
+
 The band is ``[max(0.5, 5 / T), f_hi]``: five cycles of the shortest decay
 ``T``; ``f_hi`` = 0.4 times the lowest sample rate (above it the
 anti-alias filter of the acquisition acts), at most the -3 dB frequency
@@ -55,6 +62,10 @@ from scipy import signal
 
 #: Poles with more damping than this are not structural modes (filters, drift).
 ZETA_MAX = 0.15
+#: Floor of a record's spectrum relative to its peak (100 dB, about what a lab's
+#: 24-bit acquisition delivers): without it a noise-free record's residual is
+#: round-off, and poles fitted to round-off would stand "above the noise".
+DYNAMIC_RANGE = 1e-5
 #: Half-width (relative) of the residual's spectrum read as a mode amplitude's sigma.
 AMPLITUDE_SIGMA_REL = 0.02
 
@@ -122,6 +133,11 @@ class ChannelIdent:
     decay : ndarray
         The analysed (mean-removed, possibly decimated) decay.
     decay_dt : float
+    orders : ndarray or None
+        Model orders of its stabilisation diagram.
+    nuisance : list of complex
+        Decaying poles of the top order outside the band or too damped for a
+        mode [rad/s] (fitted with the modes, never reported).
     """
 
     name: str
@@ -137,6 +153,8 @@ class ChannelIdent:
     notes: list = field(default_factory=list)
     decay: object = None
     decay_dt: float = 0.0
+    orders: object = None
+    nuisance: list = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -323,7 +341,7 @@ def _later_hits(x, k_strike, dt, window=0.15, rise=4.0, level=0.5):
 # ERA per channel
 # --------------------------------------------------------------------------
 
-def era_poles(y, dt, orders, rows=None):
+def era_poles(y, dt, orders, rows=None, basis=None):
     """Poles of a free decay at every model order (ERA, one SVD).
 
     Parameters
@@ -336,6 +354,8 @@ def era_poles(y, dt, orders, rows=None):
         Model orders (state dimensions), each < ``rows``.
     rows : int, optional
         Hankel rows (default ``min(n // 3, 200)``).
+    basis : (ndarray, ndarray), optional
+        :func:`hankel_basis` of ``y`` with these rows (not computed again).
 
     Returns
     -------
@@ -343,14 +363,8 @@ def era_poles(y, dt, orders, rows=None):
         Continuous-time poles ``s = ln(z) / dt`` [rad/s] per order.
     """
     y = np.asarray(y, dtype=np.float64)
-    n = y.size
-    rows = min(n // 3, 200) if rows is None else rows
-    cols = n - rows + 1
-    idx = np.arange(rows)[:, None] + np.arange(cols)[None, :]
-    hankel = y[idx]
-    # left singular vectors from the small Gram matrix (rows x rows)
-    lam, u = np.linalg.eigh(hankel @ hankel.T)
-    u = u[:, ::-1]
+    rows = min(y.size // 3, 200) if rows is None else rows
+    _, u = hankel_basis(y, rows) if basis is None else basis
     n_max = int(max(orders))
     # shift invariance U_up A = U_down for the leading columns: U_up^T U_up = I - l l^T
     # (l the last row), so A_n = (I + l l^T / (1 - |l|^2)) G_n, G = U_up^T U_down;
@@ -367,6 +381,51 @@ def era_poles(y, dt, orders, rows=None):
         z = z[np.abs(z) > 0]
         out.append(np.log(z.astype(np.complex128)) / dt)
     return out
+
+
+def hankel_basis(y, rows):
+    """(singular values in decreasing order, left singular vectors) of the
+    ``rows``-row Hankel matrix of ``y``, from its small Gram matrix."""
+    cols = y.size - rows + 1
+    hankel = y[np.arange(rows)[:, None] + np.arange(cols)[None, :]]
+    lam, u = np.linalg.eigh(hankel @ hankel.T)
+    return np.sqrt(np.clip(lam[::-1], 0.0, None)), u[:, ::-1]
+
+
+def modal_coherence(y, rows, basis, order, dt):
+    """(poles [rad/s], modal amplitude coherence) of the order-``order`` ERA
+    realization of ``y`` (Juang & Pappa 1985): the state sequence of the
+    Hankel matrix's columns in modal coordinates, ``q_i(k)``, against the
+    geometric sequence ``z_i^k`` a free decay's mode follows; 1 for a mode,
+    lower for poles that fit a non-modal part of the record."""
+    _, u = basis
+    cols = y.size - rows + 1
+    u_n = u[:, :order]
+    a = np.linalg.lstsq(u_n[:-1], u_n[1:], rcond=None)[0]
+    z, psi = np.linalg.eig(a)
+    hankel = y[np.arange(rows)[:, None] + np.arange(cols)[None, :]]
+    q = np.linalg.solve(psi, u_n.T @ hankel)
+    ideal = z[:, None] ** np.arange(cols)[None, :]
+    num = np.abs(np.sum(q * np.conj(ideal), axis=1))
+    den = np.linalg.norm(q, axis=1) * np.linalg.norm(ideal, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coh = np.where(den > 0, num / den, 0.0)
+    return np.log(z.astype(np.complex128)) / dt, coh
+
+
+#: Modal amplitude coherence a clean record's mode needs (a mode of a noise-free
+#: decay has 1 to round-off; the poles fitting a hit inside the window 0.25-0.98).
+COHERENCE_MIN = 0.99
+#: Rows and top order of ERA for a record whose Hankel singular values do not
+#: reach a noise plateau within the default orders (a very clean record).
+CLEAN_ROWS, CLEAN_TOP_ORDER = 400, 300
+
+
+def signal_rank(sv):
+    """Singular values above 10x the noise plateau (the median of the lower
+    half): the state dimension the record supports."""
+    plateau = float(np.median(sv[sv.size // 2:]))
+    return int(np.count_nonzero(sv > 10.0 * plateau))
 
 
 def _pole(f_hz, zeta):
@@ -401,13 +460,55 @@ def _cluster(values, rel):
     return groups
 
 
-def _fit_amplitudes(y, dt, poles):
-    """Least-squares fit of a decay with given poles plus offset and a linear
-    and quadratic drift; returns (per-pole contributions (n_pole, n), residual)."""
+def _split_by_label(values, labels, group, min_repeat=1):
+    """Split a chained group (indices into ``values``) that holds several modes.
+
+    Chaining neighbours within a tolerance joins two close modes (0.7 % apart,
+    say) whenever poles lie between them: a low model order's single pole for
+    the pair, a channel that saw a mix. Poles of one label (one model order,
+    one channel) are distinct poles, so the group holds at least ``k`` modes,
+    the largest count of one label's members that at least ``min_repeat``
+    labels reach (a sporadic extra pole does not split a mode). The ``i``-th
+    centre is the median of the ``i``-th smallest member over the labels with
+    exactly ``k`` members; each member joins its nearest centre, and of one
+    label only the member nearest a centre stays with it (a centre must not
+    hold two poles of one order or channel).
+
+    Returns
+    -------
+    list of list of int
+    """
+    group = list(group)
+    by_label = {}
+    for k in group:
+        by_label.setdefault(labels[k], []).append(k)
+    counts = np.array(sorted((len(v) for v in by_label.values()), reverse=True))
+    k_modes = int(counts[min(min_repeat, counts.size) - 1])
+    if k_modes <= 1:
+        return [group]
+    full = [sorted(v, key=lambda i: values[i]) for v in by_label.values() if len(v) == k_modes]
+    centres = np.median(np.array([[values[i] for i in v] for v in full]), axis=0)
+    best = {}                                    # (centre, label) -> (distance, index)
+    for k in group:
+        c = int(np.argmin(np.abs(centres - values[k])))
+        d = abs(centres[c] - values[k])
+        key = (c, labels[k])
+        if key not in best or d < best[key][0]:
+            best[key] = (d, k)
+    out = [[] for _ in range(k_modes)]
+    for (c, _), (_, k) in best.items():
+        out[c].append(k)
+    return [sorted(g, key=lambda i: values[i]) for g in out if g]
+
+
+def _fit_amplitudes(y, dt, poles, nuisance=()):
+    """Least-squares fit of a decay with given poles plus offset, a linear and
+    quadratic drift and ``nuisance`` poles; returns (per-pole contributions
+    (n_pole, n), residual)."""
     n = y.size
     tt = np.arange(n) * dt
     cols = [np.ones(n), tt / tt[-1], (tt / tt[-1]) ** 2]
-    for s in poles:
+    for s in list(poles) + list(nuisance):
         env = np.exp(s.real * tt)
         cols += [env * np.cos(s.imag * tt), env * np.sin(s.imag * tt)]
     basis = np.column_stack(cols)
@@ -505,13 +606,34 @@ def _channel(rec, strike, band, orders, settings):
     y = y - y.mean()
     ci.decay, ci.decay_dt = y, dt
     f_lo, f_hi = band
-    poles = era_poles(y, dt, orders)
+    rows = min(y.size // 3, 200)
+    basis = hankel_basis(y, rows)
+    clean = False
+    if settings["auto_orders"] and y.size // 3 >= CLEAN_ROWS \
+            and 2 * signal_rank(basis[0]) > orders[-1]:
+        # a clean record holds more poles than the default orders resolve: close
+        # modes would come out as one pole between them
+        rows, clean = CLEAN_ROWS, True
+        basis = hankel_basis(y, rows)
+        orders = np.arange(8, CLEAN_TOP_ORDER + 1, 8)
+        ci.notes.append(f"channel {rec.name!r}: a clean record (Hankel rank "
+                        f"{signal_rank(basis[0])}): ERA to order {CLEAN_TOP_ORDER}")
+    poles = era_poles(y, dt, orders, rows=rows, basis=basis)
+    ci.orders = orders
     per_order = []
     for order, s in zip(orders, poles):
         s = s[s.imag > 0]
         f, z = _freq_damp(s)
         keep = (f >= f_lo) & (f <= f_hi) & (z > 0) & (z < ZETA_MAX)
         per_order.append((order, f[keep], z[keep], s[keep]))
+    # the top order's decaying poles outside the band or too damped for a mode
+    # (the sensor's and the anti-alias filter's transients, modes above the band)
+    # are part of the record: the amplitude fits take them as nuisance terms, else
+    # they leak into the modes' amplitudes at the sensors where a mode is weak
+    s_top = poles[-1]
+    f_top, z_top = _freq_damp(s_top)
+    ci.nuisance = list(s_top[(s_top.imag > 0) & (s_top.real < 0) & ~(
+        (f_top >= f_lo) & (f_top <= f_hi) & (z_top < ZETA_MAX))])
     stable_rows = []                                   # (order, f, z, s)
     for i, (order, f, z, s) in enumerate(per_order):
         stable = np.zeros(f.size, dtype=bool)
@@ -531,7 +653,10 @@ def _channel(rec, strike, band, orders, settings):
     cands = []
     if stable_rows:
         fs_ = np.array([r[1] for r in stable_rows])
-        for g in _cluster(fs_, settings["df_rel"]):
+        order_of = [r[0] for r in stable_rows]
+        groups = [sub for g in _cluster(fs_, settings["df_rel"])
+                  for sub in _split_by_label(fs_, order_of, g, min_stable)]
+        for g in groups:
             rows_g = [stable_rows[k] for k in g]
             if len({r[0] for r in rows_g}) < min_stable:
                 continue
@@ -543,15 +668,30 @@ def _channel(rec, strike, band, orders, settings):
                               n_stable=len({r[0] for r in rows_g}),
                               s=_pole(f_med, z_med)))
     # noise floor and each candidate's SNR from a least-squares fit of the decay
-    parts, resid = _fit_amplitudes(y, dt, [c["s"] for c in cands])
+    parts, resid = _fit_amplitudes(y, dt, [c["s"] for c in cands], ci.nuisance)
     fr, amp_r = dft_amplitude(resid, dt)
     in_band = (fr >= f_lo) & (fr <= f_hi)
     noise = float(np.median(amp_r[in_band]) / math.sqrt(math.log(2.0))) if in_band.any() \
         else float(np.std(resid) * math.sqrt(y.size))
+    # a record without noise (a simulation's) still has a floor: its dynamic range
+    _, amp_y = dft_amplitude(y, dt)
+    noise = max(noise, DYNAMIC_RANGE * float(amp_y[in_band].max() if in_band.any()
+                                             else amp_y.max()))
     ci.noise_floor = noise
     for c, part in zip(cands, parts):
         c["snr"] = peak_amplitude(part, dt, c["f_hz"]) / noise if noise > 0 else math.inf
         del c["s"]
+    if clean and cands:
+        # at the high orders a clean record affords, ERA also fits what is not a free
+        # decay (a second hit inside the window, a filter's transient); a mode's
+        # modal state sequence is geometric, theirs is not
+        s_c, coh = modal_coherence(y, rows, basis, int(orders[-1]), dt)
+        for c in cands:
+            d = np.abs(s_c - _pole(c["f_hz"], c["zeta"]))
+            c["coherence"] = float(coh[int(np.argmin(d))])
+        ci.nuisance += [_pole(c["f_hz"], c["zeta"]) for c in cands
+                        if c["coherence"] < COHERENCE_MIN]
+        cands = [c for c in cands if c["coherence"] >= COHERENCE_MIN]
     ci.candidates = [c for c in cands if c["snr"] >= settings["snr_min"]]
     # how far up the record stands out of its noise (smoothed over ~11 bins)
     f_y, a_y = dft_amplitude(y, dt, pad=1)
@@ -607,7 +747,8 @@ def identify(records, strike=None, *, orders=None, strike_s=0.005, skip_s=0.010,
     strike : Strike, optional
         Hits of a measured force record (overrides detection).
     orders : sequence of int, optional
-        Model orders (default 4, 8, ..., 120, limited by the record length).
+        Model orders (default 4, 8, ..., 120, limited by the record length; a
+        clean record's channel then goes to 300, see the module docstring).
     strike_s : float
         Longest strike expected [s] (the response peak is sought within it).
     skip_s : float
@@ -638,6 +779,7 @@ def identify(records, strike=None, *, orders=None, strike_s=0.005, skip_s=0.010,
     else:
         band, band_why = tuple(band), [f"band {band[0]:.2f}-{band[1]:.1f} Hz given"]
     shortest = min((np.asarray(r.t).size for r in records), default=0)
+    settings["auto_orders"] = orders is None
     if orders is None:
         top = max(8, min(120, min(shortest, max_samples) // 3 - 4))
         orders = np.arange(4, top + 1, 4)
@@ -649,7 +791,9 @@ def identify(records, strike=None, *, orders=None, strike_s=0.005, skip_s=0.010,
     modes = []
     if pool:
         freqs = np.array([p[1]["f_hz"] for p in pool])
-        for g in _cluster(freqs, df_rel):
+        names = [p[0] for p in pool]
+        for g in (sub for g in _cluster(freqs, df_rel)
+                  for sub in _split_by_label(freqs, names, g)):
             per = {}
             for k in g:
                 name, cand = pool[k]
@@ -681,7 +825,7 @@ def identify(records, strike=None, *, orders=None, strike_s=0.005, skip_s=0.010,
             extra = [(cd["f_hz"], cd["zeta"]) for cd in c.candidates
                      if not any(abs(cd["f_hz"] - m.f_hz) <= df_rel * m.f_hz for m in modes)]
             poles = [_pole(f, z) for f, z in own + extra]
-            parts, resid = _fit_amplitudes(c.decay, c.decay_dt, poles)
+            parts, resid = _fit_amplitudes(c.decay, c.decay_dt, poles, c.nuisance)
             for m, part in zip(modes, parts):
                 m.amplitude[c.name] = peak_amplitude(part, c.decay_dt, m.f_hz)
                 # what the fit leaves near the mode (unidentified neighbours, noise)
@@ -695,5 +839,7 @@ def identify(records, strike=None, *, orders=None, strike_s=0.005, skip_s=0.010,
         band_why.append(f"supported to {f_supported:.1f} Hz: above it no channel's spectrum "
                         f"stands out of its noise floor (a sensor's roll-off, or no modes)")
     return Identification(modes=modes, band=tuple(float(b) for b in band), band_why=band_why,
-                          f_supported=float(f_supported), channels=chans, orders=orders,
+                          f_supported=float(f_supported), channels=chans,
+                          orders=np.unique(np.concatenate(
+                              [orders] + [c.orders for c in usable if c.orders is not None])),
                           settings=dict(settings, min_channels=need), notes=notes)

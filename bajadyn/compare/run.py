@@ -893,16 +893,19 @@ def _compare_modal(model, manifest, modes, damping, strike, f_max, rating_window
     if ident is not None and records and not freqs_given and not modal_only:
         unpaired_detail = _unpaired_model_detail(
             [j for j in pairing.unpaired_model if f_band[0] <= model_f[j] <= f_band[1]],
-            model_f, model_index, sim.predicted, ident)
+            model_f, model_index, sim.predicted, ident,
+            [(test_f[i], ident.modes[i].zeta, int(model_index[j]) + 1)
+             for i, j in zip(pairing.test_index, pairing.model_index)])
         count = {v: sum(d["verdict"] == v for d in unpaired_detail)
                  for v in ("model", "either", "test")}
         if unpaired_detail:
             notes.append(f"{len(unpaired_detail)} model mode(s) in the band have no measured "
                          f"partner (they do not count): {count['model']} the test should "
                          f"have seen (the model has a mode the structure does not show, or a "
-                         f"wrong one), {count['either']} near the noise floor (the test may "
-                         f"have missed them), {count['test']} below the noise floor at every "
-                         f"sensor (the test could not see them)")
+                         f"wrong one), {count['either']} near the noise floor or overlapping "
+                         f"a measured mode (the test may have missed them), {count['test']} "
+                         f"below the noise floor at every sensor or closer to a measured mode "
+                         f"than the identification resolves (the test could not see them)")
     if merr.n_unpaired:
         notes.append(f"{merr.n_unpaired} measured mode(s) have no model partner and count "
                      f"100 % each")
@@ -1226,7 +1229,7 @@ def _identified_pairing(ident, predicted, model_f, zeta, strike):
                            amplitude_sigma=amp_sigma)
 
 
-def _unpaired_model_detail(unpaired, model_f, model_index, predicted, ident):
+def _unpaired_model_detail(unpaired, model_f, model_index, predicted, ident, paired=()):
     """Why each unpaired model mode in the band has no measured partner: its
     predicted signal-to-noise ratio at each sensor (the mode's own part of the
     scaled model record, read like the identification reads a test mode,
@@ -1234,9 +1237,15 @@ def _unpaired_model_detail(unpaired, model_f, model_index, predicted, ident):
     3x the identification's threshold at the sensors a mode needs, so the
     test would have seen it and the model has a mode the structure does not
     show (or a wrong one); "either": between 1x and 3x, the test may have
-    missed it; "test": below the threshold, the test could not see it."""
+    missed it (also when it lies inside the half-power band ``f (1 +- zeta)``
+    of a measured mode that has a partner: overlapping modes); "test": below
+    the threshold, or within the identification's frequency tolerance across
+    channels (``df_rel``) of such a mode, the test could not see it: poles that
+    close are one mode to the method. ``paired``: (measured frequency [Hz],
+    its damping ratio, the model mode number of its partner)."""
     need = ident.settings["min_channels"]
     snr_min = ident.settings["snr_min"]
+    df_rel = ident.settings["df_rel"]
     out = []
     for j in unpaired:
         snr = {}
@@ -1250,7 +1259,21 @@ def _unpaired_model_detail(unpaired, model_f, model_index, predicted, ident):
                 / ci.noise_floor
         seen = sorted(snr.values(), reverse=True)
         second = seen[need - 1] if len(seen) >= need else 0.0
-        if second >= 3.0 * snr_min:
+        gap, f_near, z_near, n_near = min(
+            ((abs(f - model_f[j]), f, z, n) for f, z, n in paired), default=(math.inf,) * 4)
+        if gap <= df_rel * model_f[j]:
+            verdict = "test"
+            why = (f"{100 * gap / model_f[j]:.2f} % from the measured mode at {f_near:.2f} Hz "
+                   f"(paired with model mode {n_near}), within the identification's "
+                   f"{100 * df_rel:g} % tolerance across channels: the test cannot separate "
+                   f"the two")
+        elif gap <= z_near * f_near and second >= snr_min:
+            verdict = "either"
+            why = (f"inside the half-power band of the measured mode at {f_near:.2f} Hz "
+                   f"(damping {100 * z_near:.2f} %, paired with model mode {n_near}; "
+                   f"predicted signal-to-noise {second:.1f}): overlapping modes, the test may "
+                   f"have missed it")
+        elif second >= 3.0 * snr_min:
             verdict = "model"
             why = (f"the test should have seen it (predicted signal-to-noise {second:.1f} at "
                    f"{need} sensor(s), 3x the identification's threshold): the model has a "
