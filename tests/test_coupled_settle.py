@@ -351,12 +351,14 @@ def test_subcycle_ratio_4_matches_ratio_1(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="not converged (session 8, joints locked, DAMP 40 for "
+@pytest.mark.xfail(strict=True, reason="not converged (sessions 8-9, joints locked, DAMP 40 for "
                    "0.5 s, 50 ms window, ~4 min): support 0.9972 W (within 1 %) and no node "
                    "deeper than 5.3 mm, but the window's kinetic energy reaches 17.7 mJ "
-                   "(occupant 13.9 mJ, the rest the FE belts' light nodes) against the 1 mJ "
-                   "threshold. Before the mount lost the roll hoop's shoulder anchors: 0.75 J, "
-                   "95 % of it a self-excited ringing of the hoop's cross member (docs/coupled.md)")
+                   "against the 1 mJ threshold: the occupant (13.9 mJ) still creeps, the "
+                   "approach over-damped at DAMP 40, and the harness (no pretension) hangs, "
+                   "its nodes falling at g / DAMP. At DAMP 20 the occupant settles (0.75 mJ, "
+                   "0.9990 W) but a 45 Hz frame mode grows to 0.3 J when sub-cycled (OCCSUB 8; "
+                   "not at 1): docs/coupled.md, session 9")
 def test_seated_car_settles_on_its_weight(tmp_path):
     """The reference car (seated.dat + driver_fe.ain) settled with the deck's
     PARAM,SETTLE: converged (kinetic energy below KE through the window),
