@@ -204,6 +204,7 @@ def test_far_bound_is_not_adequate():
     sup = SupportStiffness()
     assert far_bounds(sup, {"kt": 1e11, "kr": 1e9}, ("kt", "kr")) == ()     # rigid: the null
     assert far_bounds(sup, {"kt": 1e4, "kr": 1e5}, ("kt",)) == ("kt",)     # softest allowed
+    assert far_bounds(sup, {"kt": 1e6, "kr": 1.0}, ("kr",)) == ()          # pinned: an answer
     am = AddedMass()
     bounds = ({"mass": 0.0}, {"mass": 10.3})
     assert far_bounds(am, {"mass": 0.0}, ("mass",), bounds) == ()

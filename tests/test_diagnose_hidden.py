@@ -220,11 +220,12 @@ def test_stored_calculix_truth_is_current(tmp_path):
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx) is not installed")
 @pytest.mark.parametrize("case", [
-    pytest.param("bracket", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: added-mass ranks first but at GRID 2010 with 0.19 kg (truth 0.8 kg at "
-        "GRID 1305), better than nothing but not adequate (chi2 124 over 8 dof); compare's "
-        "error 0.040 -> 0.011 (-73 %). The 10 identified modes (one of the 10.65/10.74 Hz "
-        "pair) and ccx's 0.2-0.9 % stiffness excess leave the mass search in another basin"))),
+    # measured (session 9, since the identification fits the top order's out-of-band
+    # poles with the modes): added-mass first, 0.46 kg at GRID 1303, 0.12 m from the
+    # truth's 0.8 kg at GRID 1305, adequate (chi2 7.0, p 0.42) and significant; error
+    # 0.336 -> 0.0035 after --apply 1 (-99 %); the mass is low (ccx's stiffer frame, a
+    # neighbouring grid). It was a strict xfail: 0.19 kg at GRID 2010, not adequate.
+    "bracket",
     pytest.param("support", marks=pytest.mark.xfail(strict=True, reason=(
         "measured: support-stiffness first, kt = 4.9e5 N/m (truth 5e5), compare's error "
         "0.672 -> 0.0077 (-98.9 %), but not adequate (chi2 57.9 over 13 dof: ccx's frame is "

@@ -137,7 +137,8 @@ class ChannelIdent:
         Model orders of its stabilisation diagram.
     nuisance : list of complex
         Decaying poles of the top order outside the band or too damped for a
-        mode [rad/s] (fitted with the modes, never reported).
+        mode, and a clean record's poles without modal coherence [rad/s]
+        (fitted with the modes, never reported).
     """
 
     name: str
@@ -629,7 +630,9 @@ def _channel(rec, strike, band, orders, settings):
     # the top order's decaying poles outside the band or too damped for a mode
     # (the sensor's and the anti-alias filter's transients, modes above the band)
     # are part of the record: the amplitude fits take them as nuisance terms, else
-    # they leak into the modes' amplitudes at the sensors where a mode is weak
+    # they leak into the amplitudes of weak modes (a clean record's pairing failed
+    # on them; on noisy records the lab frame's numbers are unchanged and the
+    # CalculiX bracket case's pairing, and so its diagnosis, improved)
     s_top = poles[-1]
     f_top, z_top = _freq_damp(s_top)
     ci.nuisance = list(s_top[(s_top.imag > 0) & (s_top.real < 0) & ~(

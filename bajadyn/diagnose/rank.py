@@ -140,8 +140,9 @@ def judge(entries, chi2_baseline, n_residual, alpha=ALPHA):
 
 
 def far_bounds(effect, values, at_bound, bounds=None):
-    """Names in ``at_bound`` whose value sits on a bound that is not the unchanged
-    model's limit (the null): the search range, not the data, stopped the fit there.
+    """Names in ``at_bound`` whose value sits on a bound that is neither the unchanged
+    model's limit (the null) nor a physical end (``limit``: kr -> 0, a pinned
+    support): the search range, not the data, stopped the fit there.
     ``bounds``: (lower, upper) dicts for this subject (default: the parameters')."""
     lower, upper = bounds if bounds is not None else (
         {p.name: p.lower for p in effect.parameters}, {p.name: p.upper for p in effect.parameters})
@@ -153,7 +154,8 @@ def far_bounds(effect, values, at_bound, bounds=None):
         u, ulo, uhi = (p.to_search(max(x, 1e-300)) if p.log else x for x in (v, lo, hi))
         at_upper = abs(u - uhi) < abs(u - ulo)
         null_side = p.null >= hi if at_upper else p.null <= lo
-        if not null_side:
+        limit_side = p.limit >= hi if at_upper else p.limit <= lo     # False for nan
+        if not (null_side or limit_side):
             out.append(p.name)
     return tuple(out)
 

@@ -55,6 +55,10 @@ class Parameter:
     null : float
         The value at which the effect vanishes (may be a bound, or ``inf``
         for a stiffness).
+    limit : float
+        A physical end of the range other than the null, where a bound is an
+        answer rather than the search range stopping the fit (``kr`` at its
+        lower bound: a pinned support, which carries no moment); nan: none.
     """
 
     name: str
@@ -64,6 +68,7 @@ class Parameter:
     start: float
     log: bool = True
     null: float = math.nan
+    limit: float = math.nan
 
     def to_search(self, value):
         """Search coordinate of a value (log10 for log parameters)."""

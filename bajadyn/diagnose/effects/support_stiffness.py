@@ -5,7 +5,9 @@ becomes a grounded spring: translations get ``kt`` [N/m], rotations ``kr``
 [N m/rad].  GRID PS constraints are not the boundary and stay.  As cards:
 one ``CELAS2`` to ground per dof, replacing the SPC/SPC1 entries.  The
 null (unchanged) model is ``kt = kr = inf``; the search bounds reach far
-enough (1e11 N/m, 1e9 N m/rad) to be rigid for a frame of tubes.
+enough (1e11 N/m, 1e9 N m/rad) to be rigid for a frame of tubes, and ``kr``
+down to 1 N m/rad, a pinned support (a fit ending there is an answer: the
+support carries no moment, as CalculiX's translational springs alone).
 """
 import math
 from dataclasses import replace
@@ -66,7 +68,9 @@ class SupportStiffness(Effect):
     summary = "a compliant support (the clamp or table is not rigid)"
     parameters = (
         Parameter("kt", "N/m", 1.0e4, 1.0e11, 1.0e7, log=True, null=math.inf),
-        Parameter("kr", "N m/rad", 1.0e2, 1.0e9, 1.0e5, log=True, null=math.inf),
+        # down to 1 N m/rad: pinned for a frame of tubes (EI / L ~ 4e3 N m/rad for 0.5 m of
+        # the main tube), so the lower bound is the pinned support, an answer
+        Parameter("kr", "N m/rad", 1.0, 1.0e9, 1.0e5, log=True, null=math.inf, limit=0.0),
     )
 
     def applies_to(self, subject):
