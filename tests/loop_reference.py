@@ -12,8 +12,10 @@ at commit 6f61932 (before the loop was compiled; after main's stick-slip
 FE-contact friction, which changed the seated cases: the others are those of
 2209222 within the tolerance; the two seated cases were stored again in
 session 8, by the code then on main, after seated.dat's vehicle mount lost
-the roll hoop's two shoulder-belt anchor GRIDs, a change of the deck), with
-the null case: the
+the roll hoop's two shoulder-belt anchor GRIDs, a change of the deck; the
+sub-cycled seated case again in session 9, after sub-cycled runs low-pass the
+vehicle's velocity for the occupant, a change of the sub-cycled scheme that
+moved its kinetic and internal energies by 1.5e-3 and 1.9e-3), with the null case: the
 same runs with the initial FE positions moved by 1e-15 m (seeded noise), whose
 differences (``noise``) are what rounding alone does to each quantity;
 ``tests/test_loop_identity.py`` recomputes the numbers with the current code

@@ -245,3 +245,25 @@ def test_cli_bad_mount_input(tmp_path, atbveh, set1, message):
     assert message in res.output and "Traceback" not in res.output
     if atbveh:
         assert "bad.dat:" in res.output              # file:line of the PARAM card
+
+
+def test_sub_cycled_vehicle_velocity_is_low_passed():
+    """Sub-cycled runs give the occupant the vehicle's velocity low-passed over two
+    blocks (CoupledRun._filter_vehicle_velocity, docs/coupled.md session 9): a
+    steady velocity passes unchanged, one alternating from block to block (the mount
+    nodes' vibration near the block rate, which the delayed plane damping pumped)
+    comes out below a quarter of its amplitude."""
+    from types import SimpleNamespace
+    fake = SimpleNamespace(ost=SimpleNamespace(body_vel=np.zeros((2, 3)),
+                                               body_omega=np.zeros((2, 3))),
+                           nv=1, fst=SimpleNamespace(t=0.0), _veh_filter=None)
+    out = []
+    for k in range(40):
+        fake.fst.t = 2.1e-5 * k
+        fake.ost.body_vel[1] = [1.0, 0.0, (-1.0) ** k]
+        fake.ost.body_omega[1] = [0.0, 0.5, 0.0]
+        CoupledRun._filter_vehicle_velocity(fake)
+        out.append(fake.ost.body_vel[1].copy())
+    out = np.array(out)
+    assert np.allclose(out[20:, 0], 1.0) and np.allclose(fake.ost.body_omega[1], [0, 0.5, 0])
+    assert np.abs(out[20:, 2]).max() < 0.25

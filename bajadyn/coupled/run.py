@@ -159,6 +159,7 @@ class CoupledRun:
         # (t, v_origin, omega) of the last two rigid fits of the nodal velocities
         self._samples = np.zeros((2, 7))
         self._n_samples = 0
+        self._veh_filter = None       # sub-cycled: (t, v_origin, omega) low-passed
         n, nq = om.n_seg, len(self.ost.qvel)
         # the occupant's last step for its energy account (`_account_occupant`):
         # velocities before it, its loads (total, external), joint forces
@@ -180,7 +181,34 @@ class CoupledRun:
             fst.x, fst.v, m.idx, m.p0, m.o_rel, m.rot0, t_s, fst.t, self._samples,
             self._n_samples, self.nv, s.body_pos, s.body_rot, s.body_vel, s.body_omega,
             s.body_acc, s.body_alpha)
+        if self.subcycle > 1:
+            self._filter_vehicle_velocity()
         return c, q, o
+
+    def _filter_vehicle_velocity(self):
+        """Sub-cycled runs: the vehicle's velocity and angular velocity for the
+        occupant step, low-passed (first order, time constant two occupant
+        steps).  The occupant's vehicle-plane contacts damp and rub against the
+        plane's velocity, sampled once per block and acting on the structure
+        through the mount until the next: for the mount nodes' own vibration at
+        periods near the block (tens of kHz) that delayed damping is an
+        anti-damping, which pumped the seated car's frame (20-45 W of mount work,
+        into a 45 Hz mode, at OCCSUB 8 under DAMP 20 settling; none in lockstep, none with the
+        vehicle velocity set to zero: docs/coupled.md, session 9).  The filter
+        takes that content out; at 45 Hz it delays the velocity by two blocks
+        (~42 us at OCCSUB 8).
+        Lockstep runs are unchanged."""
+        s, b, t = self.ost, self.nv, self.fst.t
+        v, w = s.body_vel[b].copy(), s.body_omega[b].copy()
+        if self._veh_filter is None:
+            self._veh_filter = (t, v, w)
+            return
+        t0, vf, wf = self._veh_filter
+        a = math.exp(-0.5) if t > t0 else 1.0        # time constant: two blocks
+        vf = a * vf + (1.0 - a) * v
+        wf = a * wf + (1.0 - a) * w
+        self._veh_filter = (t, vf, wf)
+        s.body_vel[b], s.body_omega[b] = vf, wf
 
     def _rigid_fe_velocity(self, v):
         """(origin, v_origin, omega) of the vehicle's rigid velocity field
@@ -203,6 +231,7 @@ class CoupledRun:
         om, s = self.om, self.ost
         self._vehicle_kinematics()
         self._n_samples = 0
+        self._veh_filter = None
         o, vo, w = self._rigid_fe_velocity(self.fst.v if v is None else v)
         n = om.n_seg
         rot, pos = s.body_rot[:n].copy(), s.body_pos[:n].copy()
@@ -639,6 +668,7 @@ class CoupledRun:
             omega = omega + w
         self._set_occupant(s.body_rot[:n].copy(), s.body_pos[:n].copy(), omega, vel)
         self._n_samples = 0
+        self._veh_filter = None
         self.interface_work = 0.0
         self._reset_energy()
         self._k = 0
