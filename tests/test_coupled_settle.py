@@ -356,9 +356,10 @@ def test_subcycle_ratio_4_matches_ratio_1(tmp_path):
                    "deeper than 5.3 mm, but the window's kinetic energy reaches 17.7 mJ "
                    "against the 1 mJ threshold: the occupant (13.9 mJ) still creeps, the "
                    "approach over-damped at DAMP 40, and the harness (no pretension) hangs, "
-                   "its nodes falling at g / DAMP. At DAMP 20 the occupant settles (0.75 mJ, "
-                   "0.9990 W) but a 45 Hz frame mode grows to 0.3 J when sub-cycled (OCCSUB 8; "
-                   "not at 1): docs/coupled.md, session 9")
+                   "its nodes falling at g / DAMP. At DAMP 20 / TMAX 1.2 (with the sub-cycled "
+                   "vehicle velocity low-passed: a 45 Hz frame mode grew without it) the "
+                   "occupant settles (0.71 mJ, 0.9995 W) and the free-hanging harness is left "
+                   "(2.65 mJ): docs/coupled.md, session 9")
 def test_seated_car_settles_on_its_weight(tmp_path):
     """The reference car (seated.dat + driver_fe.ain) settled with the deck's
     PARAM,SETTLE: converged (kinetic energy below KE through the window),
