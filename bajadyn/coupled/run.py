@@ -187,17 +187,16 @@ class CoupledRun:
 
     def _filter_vehicle_velocity(self):
         """Sub-cycled runs: the vehicle's velocity and angular velocity for the
-        occupant step, low-passed (first order, time constant two occupant
-        steps).  The occupant's vehicle-plane contacts damp and rub against the
-        plane's velocity, sampled once per block and acting on the structure
-        through the mount until the next: for the mount nodes' own vibration at
-        periods near the block (tens of kHz) that delayed damping is an
-        anti-damping, which pumped the seated car's frame (20-45 W of mount work,
-        into a 45 Hz mode, at OCCSUB 8 under DAMP 20 settling; none in lockstep, none with the
+        occupant step, low-passed (first order, time constant two blocks).  The
+        occupant's vehicle-plane contacts damp and rub against the plane's
+        velocity, sampled once per block and acting on the structure through
+        the mount until the next: for the mount nodes' own vibration at periods
+        near the block (tens of kHz) that delayed damping is an anti-damping,
+        which pumped the seated car's frame (20-45 W of mount work into a 45 Hz
+        mode at OCCSUB 8 under DAMP 20 settling; none in lockstep, none with the
         vehicle velocity set to zero: docs/coupled.md, session 9).  The filter
         takes that content out; at 45 Hz it delays the velocity by two blocks
-        (~42 us at OCCSUB 8).
-        Lockstep runs are unchanged."""
+        (~42 us at OCCSUB 8).  Lockstep runs are unchanged."""
         s, b, t = self.ost, self.nv, self.fst.t
         v, w = s.body_vel[b].copy(), s.body_omega[b].copy()
         if self._veh_filter is None:
