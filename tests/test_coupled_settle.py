@@ -355,10 +355,10 @@ def test_subcycle_ratio_4_matches_ratio_1(tmp_path):
                    "0.5 s, 50 ms window, ~4 min): support 0.9972 W (within 1 %) and no node "
                    "deeper than 5.3 mm, but the window's kinetic energy reaches 17.7 mJ "
                    "against the 1 mJ threshold: the occupant (13.9 mJ) still creeps, the "
-                   "approach over-damped at DAMP 40, and the harness (no pretension) hangs, "
+                   "approach over-damped at DAMP 40, and the harness has not come to rest, "
                    "its nodes falling at g / DAMP. At DAMP 20 / TMAX 1.2 (with the sub-cycled "
                    "vehicle velocity low-passed: a 45 Hz frame mode grew without it) the "
-                   "occupant settles (0.71 mJ, 0.9995 W) and the free-hanging harness is left "
+                   "occupant settles (0.71 mJ, 0.9995 W) and the harness's moving strands are left "
                    "(2.65 mJ): docs/coupled.md, session 9")
 def test_seated_car_settles_on_its_weight(tmp_path):
     """The reference car (seated.dat + driver_fe.ain) settled with the deck's
