@@ -280,11 +280,14 @@ def test_split_by_label_separates_chained_modes():
     f = np.array([v for _, v in low + high])
     groups = _cluster(f, 0.005)
     assert len(groups) == 1
-    parts = _split_by_label(f, orders, groups[0], min_repeat=5)
+    parts = _split_by_label(f, orders, groups[0], min_repeat=5, resolved_only=True)
     medians = sorted(float(np.median(f[g])) for g in parts)
     assert medians == pytest.approx([174.85, 176.05], abs=0.02)
-    # one pole per order in each part
-    assert all(len({orders[k] for k in g}) == len(g) for g in parts)
+    # the orders that did not resolve the pair are in neither part
+    assert sorted(len(g) for g in parts) == [20, 20]
+    # without resolved_only their single pole joins (and pulls) one part
+    mixed = _split_by_label(f, orders, groups[0], min_repeat=5)
+    assert sorted(len(g) for g in mixed) == [20, 29]
     # a sporadic second pole of one order does not split a mode
     single = [(o, 100.0 + 1e-3 * o) for o in range(4, 120, 4)] + [(60, 100.3)]
     f1 = np.array([v for _, v in single])
@@ -317,7 +320,8 @@ def test_modal_coherence_tells_a_hit_from_a_mode():
 def test_clean_records_resolve_close_modes():
     """Noise-free records (a simulation's) of two modes 0.7 % apart among four:
     identified to order 300 (a note says so), both within 0.05 %, nothing spurious.
-    At orders up to 120 they came out as one pole between them."""
+    (Four modes alone the default orders resolve too: this holds the clean path to
+    the same answer; the lab frame's null case is where the default orders fail.)"""
     truth = np.array([31.0, 174.84, 176.04, 240.0])
     phi = np.array([[0.3, 0.25, 0.2, 0.1], [0.1, 0.3, 0.12, 0.2], [0.25, 0.05, 0.28, 0.1]])
     chs = [labgen.LabChannel(name=f"c{k + 1}", grid=k + 1, direction="z", residue=phi[k] ** 2,
@@ -329,3 +333,27 @@ def test_clean_records_resolve_close_modes():
     found = np.array([m.f_hz for m in idn.modes])
     assert found.size == truth.size, found
     assert np.max(np.abs(found / truth - 1.0)) <= 5e-4, found
+
+
+def test_unpaired_model_mode_verdicts():
+    """compare's verdict on an unpaired model mode predicted far above the noise
+    (run._unpaired_model_detail): 'test' within the 0.5 % cross-channel tolerance
+    of a paired measured mode, 'either' inside its half-power band f (1 +- zeta),
+    'model' farther, and 'model' with no paired mode at all (no band to be in)."""
+    from types import SimpleNamespace
+    from bajadyn.compare.run import _unpaired_model_detail
+    dt, n = 1e-3, 2000
+    t = np.arange(n) * dt
+    model_f = np.array([100.2, 101.0, 110.0])
+    unit = np.array([np.exp(-0.02 * 2 * np.pi * f * t) * np.sin(2 * np.pi * f * t)
+                     for f in model_f])
+    recs = [(SimpleNamespace(channel=SimpleNamespace(name=f"c{k}"), dt=dt), unit,
+             np.ones(3), 1.0) for k in range(2)]
+    ch = SimpleNamespace(usable=True, noise_floor=1e-3, t_start=0.0)
+    ident = SimpleNamespace(settings=dict(min_channels=2, snr_min=5.0, df_rel=0.005),
+                            channel=lambda name: ch)
+    paired = [(100.0, 0.012, 7)]
+    got = _unpaired_model_detail([0, 1, 2], model_f, np.arange(3), recs, ident, paired)
+    assert [d["verdict"] for d in got] == ["test", "either", "model"], got
+    alone = _unpaired_model_detail([0, 1, 2], model_f, np.arange(3), recs, ident, ())
+    assert [d["verdict"] for d in alone] == ["model"] * 3, alone

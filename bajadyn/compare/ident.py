@@ -29,7 +29,7 @@ of sdypy-EMA is the independent peer of the tests.
 A mode is reported only when
 
 1. in a channel, a pole is **stable across model orders** (the pole of
-   order ``n`` has one at the previous order (``n - 4``) within ``df_rel`` in frequency and
+   order ``n`` has one at the previous order (``n - 4``, ``n - 8`` for a clean record) within ``df_rel`` in frequency and
    ``dz_rel`` in damping) in at least ``min_stable`` of the orders;
 2. its amplitude, fitted by least squares to the decay, stands at least
    ``snr_min`` above the channel's **noise floor** (the rms of the
@@ -41,11 +41,13 @@ A mode is reported only when
    channels) whose frequencies agree within ``df_rel``.
 
 A chained group of poles (criteria 1 and 3) holding two poles of one order or
-two modes of one channel is split (:func:`_split_by_label`). A record cleaner than orders up
-to 120 resolve (its Hankel rank, :func:`signal_rank`) is analysed to order 300,
-with the top order's out-of-band poles fitted as nuisance terms, a noise floor
-of at least ``DYNAMIC_RANGE`` of its spectral peak, and the modal amplitude
-coherence (:func:`modal_coherence`) as a further test of each pole.
+two modes of one channel is split (:func:`_split_by_label`). Every record's
+amplitude fits take the top order's out-of-band and over-damped poles as
+nuisance terms, and its noise floor is at least ``DYNAMIC_RANGE`` of its
+spectral peak. A record whose Hankel singular values reach no noise plateau
+within the default orders (:func:`signal_rank`: a clean record, a
+simulation's) is analysed with more rows to order 300, where a pole also
+needs modal amplitude coherence (:func:`modal_coherence`).
 
 The band is ``[max(0.5, 5 / T), f_hi]``: five cycles of the shortest decay
 ``T``; ``f_hi`` = 0.4 times the lowest sample rate (above it the
@@ -461,7 +463,7 @@ def _cluster(values, rel):
     return groups
 
 
-def _split_by_label(values, labels, group, min_repeat=1):
+def _split_by_label(values, labels, group, min_repeat=1, resolved_only=False):
     """Split a chained group (indices into ``values``) that holds several modes.
 
     Chaining neighbours within a tolerance joins two close modes (0.7 % apart,
@@ -473,7 +475,10 @@ def _split_by_label(values, labels, group, min_repeat=1):
     centre is the median of the ``i``-th smallest member over the labels with
     exactly ``k`` members; each member joins its nearest centre, and of one
     label only the member nearest a centre stays with it (a centre must not
-    hold two poles of one order or channel).
+    hold two poles of one order or channel). ``resolved_only``: members of
+    labels with fewer than ``k`` members are left out (a model order that
+    did not resolve the group gives one pole between its modes, which would
+    pull the median of the mode it joins).
 
     Returns
     -------
@@ -484,13 +489,17 @@ def _split_by_label(values, labels, group, min_repeat=1):
     for k in group:
         by_label.setdefault(labels[k], []).append(k)
     counts = np.array(sorted((len(v) for v in by_label.values()), reverse=True))
-    k_modes = int(counts[min(min_repeat, counts.size) - 1])
+    if counts.size < min_repeat:
+        return [group]
+    k_modes = int(counts[min_repeat - 1])
     if k_modes <= 1:
         return [group]
     full = [sorted(v, key=lambda i: values[i]) for v in by_label.values() if len(v) == k_modes]
     centres = np.median(np.array([[values[i] for i in v] for v in full]), axis=0)
     best = {}                                    # (centre, label) -> (distance, index)
     for k in group:
+        if resolved_only and len(by_label[labels[k]]) < k_modes:
+            continue
         c = int(np.argmin(np.abs(centres - values[k])))
         d = abs(centres[c] - values[k])
         key = (c, labels[k])
@@ -502,14 +511,19 @@ def _split_by_label(values, labels, group, min_repeat=1):
     return [sorted(g, key=lambda i: values[i]) for g in out if g]
 
 
-def _fit_amplitudes(y, dt, poles, nuisance=()):
+def _fit_amplitudes(y, dt, poles, nuisance=(), rel=0.005):
     """Least-squares fit of a decay with given poles plus offset, a linear and
-    quadratic drift and ``nuisance`` poles; returns (per-pole contributions
-    (n_pole, n), residual)."""
+    quadratic drift and ``nuisance`` poles (those within ``rel`` of a fitted
+    pole's frequency left out: two near-equal columns would share its
+    amplitude); returns (per-pole contributions (n_pole, n), residual)."""
     n = y.size
+    poles = list(poles)
+    f_p = np.abs(np.array(poles, dtype=np.complex128))
+    nuisance = [z for z in nuisance
+                if not np.any(np.abs(abs(z) - f_p) <= rel * np.maximum(f_p, abs(z)))]
     tt = np.arange(n) * dt
     cols = [np.ones(n), tt / tt[-1], (tt / tt[-1]) ** 2]
-    for s in list(poles) + list(nuisance):
+    for s in poles + nuisance:
         env = np.exp(s.real * tt)
         cols += [env * np.cos(s.imag * tt), env * np.sin(s.imag * tt)]
     basis = np.column_stack(cols)
@@ -616,7 +630,7 @@ def _channel(rec, strike, band, orders, settings):
         # modes would come out as one pole between them
         rows, clean = CLEAN_ROWS, True
         basis = hankel_basis(y, rows)
-        orders = np.arange(8, CLEAN_TOP_ORDER + 1, 8)
+        orders = np.arange(CLEAN_TOP_ORDER, 7, -8)[::-1]      # 4, 12, ..., 300
         ci.notes.append(f"channel {rec.name!r}: a clean record (Hankel rank "
                         f"{signal_rank(basis[0])}): ERA to order {CLEAN_TOP_ORDER}")
     poles = era_poles(y, dt, orders, rows=rows, basis=basis)
@@ -658,7 +672,7 @@ def _channel(rec, strike, band, orders, settings):
         fs_ = np.array([r[1] for r in stable_rows])
         order_of = [r[0] for r in stable_rows]
         groups = [sub for g in _cluster(fs_, settings["df_rel"])
-                  for sub in _split_by_label(fs_, order_of, g, min_stable)]
+                  for sub in _split_by_label(fs_, order_of, g, min_stable, resolved_only=True)]
         for g in groups:
             rows_g = [stable_rows[k] for k in g]
             if len({r[0] for r in rows_g}) < min_stable:

@@ -1267,7 +1267,7 @@ def _unpaired_model_detail(unpaired, model_f, model_index, predicted, ident, pai
                    f"(paired with model mode {n_near}), within the identification's "
                    f"{100 * df_rel:g} % tolerance across channels: the test cannot separate "
                    f"the two")
-        elif gap <= z_near * f_near and second >= snr_min:
+        elif math.isfinite(gap) and gap <= z_near * f_near and second >= snr_min:
             verdict = "either"
             why = (f"inside the half-power band of the measured mode at {f_near:.2f} Hz "
                    f"(damping {100 * z_near:.2f} %, paired with model mode {n_near}; "

@@ -195,8 +195,10 @@ class CoupledRun:
         which pumped the seated car's frame (20-45 W of mount work into a 45 Hz
         mode at OCCSUB 8 under DAMP 20 settling; none in lockstep, none with the
         vehicle velocity set to zero: docs/coupled.md, session 9).  The filter
-        takes that content out; at 45 Hz it delays the velocity by two blocks
-        (~42 us at OCCSUB 8).  Lockstep runs are unchanged."""
+        takes that content out; at 45 Hz it delays the velocity by a / (1 - a)
+        = 1.5 blocks (~33 us at OCCSUB 8).  It also reaches the vehicle's
+        velocity in the results and the anchor accelerations' w x v term.
+        Lockstep runs are unchanged."""
         s, b, t = self.ost, self.nv, self.fst.t
         v, w = s.body_vel[b].copy(), s.body_omega[b].copy()
         if self._veh_filter is None:
