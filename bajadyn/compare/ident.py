@@ -369,21 +369,27 @@ def era_poles(y, dt, orders, rows=None, basis=None):
     rows = min(y.size // 3, 200) if rows is None else rows
     _, u = hankel_basis(y, rows) if basis is None else basis
     n_max = int(max(orders))
-    # shift invariance U_up A = U_down for the leading columns: U_up^T U_up = I - l l^T
-    # (l the last row), so A_n = (I + l l^T / (1 - |l|^2)) G_n, G = U_up^T U_down;
-    # the S^(1/2) balancing of the observability matrix is a similarity and
-    # leaves the eigenvalues alone
     g = u[:-1, :n_max].T @ u[1:, :n_max]
     last = u[-1, :n_max]
     out = []
     for order in orders:
-        l_n = last[:order]
-        g_n = g[:order, :order]
-        a = g_n + np.outer(l_n, l_n @ g_n) / max(1.0 - float(l_n @ l_n), 1e-12)
-        z = np.linalg.eigvals(a)
+        z = np.linalg.eigvals(_state_matrix(g, last, order))
         z = z[np.abs(z) > 0]
         out.append(np.log(z.astype(np.complex128)) / dt)
     return out
+
+
+def _state_matrix(g, last, order):
+    """ERA's state matrix of ``order`` from ``g = U_up^T U_down`` and the last row
+    ``last`` of the left singular vectors U (at least ``order`` columns each).
+
+    Shift invariance U_up A = U_down for the leading columns: U_up^T U_up =
+    I - l l^T (l the last row), so A_n = (I + l l^T / (1 - |l|^2)) G_n; the
+    S^(1/2) balancing of the observability matrix is a similarity and leaves
+    the eigenvalues alone."""
+    l_n = last[:order]
+    g_n = g[:order, :order]
+    return g_n + np.outer(l_n, l_n @ g_n) / max(1.0 - float(l_n @ l_n), 1e-12)
 
 
 def hankel_basis(y, rows):
@@ -404,8 +410,7 @@ def modal_coherence(y, rows, basis, order, dt):
     _, u = basis
     cols = y.size - rows + 1
     u_n = u[:, :order]
-    a = np.linalg.lstsq(u_n[:-1], u_n[1:], rcond=None)[0]
-    z, psi = np.linalg.eig(a)
+    z, psi = np.linalg.eig(_state_matrix(u_n[:-1].T @ u_n[1:], u_n[-1], order))
     hankel = y[np.arange(rows)[:, None] + np.arange(cols)[None, :]]
     q = np.linalg.solve(psi, u_n.T @ hankel)
     ideal = z[:, None] ** np.arange(cols)[None, :]

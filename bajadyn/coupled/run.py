@@ -159,7 +159,7 @@ class CoupledRun:
         # (t, v_origin, omega) of the last two rigid fits of the nodal velocities
         self._samples = np.zeros((2, 7))
         self._n_samples = 0
-        self._veh_filter = None       # sub-cycled: (t, v_origin, omega) low-passed
+        self._veh_filter = None       # sub-cycled: (v_origin, omega) low-passed
         n, nq = om.n_seg, len(self.ost.qvel)
         # the occupant's last step for its energy account (`_account_occupant`):
         # velocities before it, its loads (total, external), joint forces
@@ -199,16 +199,16 @@ class CoupledRun:
         = 1.5 blocks (~33 us at OCCSUB 8).  It also reaches the vehicle's
         velocity in the results and the anchor accelerations' w x v term.
         Lockstep runs are unchanged."""
-        s, b, t = self.ost, self.nv, self.fst.t
+        s, b = self.ost, self.nv
         v, w = s.body_vel[b].copy(), s.body_omega[b].copy()
         if self._veh_filter is None:
-            self._veh_filter = (t, v, w)
+            self._veh_filter = (v, w)
             return
-        t0, vf, wf = self._veh_filter
-        a = math.exp(-0.5) if t > t0 else 1.0        # time constant: two blocks
+        a = math.exp(-0.5)                  # once per block: time constant two blocks
+        vf, wf = self._veh_filter
         vf = a * vf + (1.0 - a) * v
         wf = a * wf + (1.0 - a) * w
-        self._veh_filter = (t, vf, wf)
+        self._veh_filter = (vf, wf)
         s.body_vel[b], s.body_omega[b] = vf, wf
 
     def _rigid_fe_velocity(self, v):
