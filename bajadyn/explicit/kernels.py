@@ -17,6 +17,10 @@ import numpy as np
 from numba import njit
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")  # inf/nan, not exceptions: the NaN check reports them
+# the per-cycle element and nodal loops: fused multiply-add and x/y as x*(1/y)
+# allowed (rounding-level changes, 10-25 % faster), never the flags that
+# assume finite values (the NaN check relies on inf/NaN propagating)
+JIT_HOT = dict(JIT, fastmath={"contract", "arcp"})
 
 
 # ----------------------------------------------------------------- rotations
@@ -137,7 +141,7 @@ def apply_loads(t, load_node, load_comp, load_val, load_table, load_delay,
 
 
 # ----------------------------------------------------------------- beams
-@njit(**JIT)
+@njit(**JIT_HOT)
 def beam_forces(x, rot, conn, off, e0, l0, ka, kt, kz, ky, f_int, m_int, res):
     """Corotational 2-node beam (Crisfield, Non-linear FE
     Analysis of Solids and Structures vol. 2, 1997, ch. 17, simplified
@@ -424,7 +428,7 @@ def _project_fix(mask, frame, i, base, vx, vy, vz):
     return vx, vy, vz
 
 
-@njit(**JIT)
+@njit(**JIT_HOT)
 def velocity_update(dt_old, dt_new, mass, jrot, tfree, rfree, fix, frame, v, w,
                     f_ext, m_ext, f_int, m_int, grav, alpha, en):
     """Leapfrog velocity update of free nodes (central difference, Belytschko et al. 2014):
@@ -470,9 +474,6 @@ def velocity_update(dt_old, dt_new, mass, jrot, tfree, rfree, fix, frame, v, w,
             nz = oz + dta * (fez - f_int[i, 2] + dfz) / m
             if fix[i] & 7:
                 nx, ny, nz = _project_fix(fix[i], frame, i, 0, nx, ny, nz)
-            if not (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)):
-                if bad < 0:
-                    bad = i
             v[i, 0] = nx
             v[i, 1] = ny
             v[i, 2] = nz
@@ -505,9 +506,6 @@ def velocity_update(dt_old, dt_new, mass, jrot, tfree, rfree, fix, frame, v, w,
             nz = oz + dta * (m_ext[i, 2] - m_int[i, 2] + dfz) / jj
             if fix[i] & 56:
                 nx, ny, nz = _project_fix(fix[i], frame, i, 3, nx, ny, nz)
-            if not (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)):
-                if bad < 0:
-                    bad = i
             w[i, 0] = nx
             w[i, 1] = ny
             w[i, 2] = nz
@@ -534,10 +532,23 @@ def velocity_update(dt_old, dt_new, mass, jrot, tfree, rfree, fix, frame, v, w,
     en[4] += pi_
     en[5] += pe
     en[6] += pd
+    if not math.isfinite(ke):       # a non-finite velocity makes ke non-finite: find it
+        bad = _first_nonfinite(tfree, rfree, v, w)
     return bad
 
 
 @njit(**JIT)
+def _first_nonfinite(tfree, rfree, v, w):
+    """The first node whose integrated velocity or angular velocity is not
+    finite, or -1."""
+    for i in range(v.shape[0]):
+        for c in range(3):
+            if (tfree[i] and not math.isfinite(v[i, c])) or (rfree[i] and not math.isfinite(w[i, c])):
+                return i
+    return -1
+
+
+@njit(**JIT_HOT)
 def position_update(dt, tfree, rfree, x, v, w, rot):
     """x^{n+1} = x^n + dt v^{n+1/2}; R^{n+1} = exp(dt [omega^{n+1/2}]x) R^n."""
     for i in range(x.shape[0]):
@@ -550,7 +561,7 @@ def position_update(dt, tfree, rfree, x, v, w, rot):
 
 
 # ----------------------------------------------------------------- rigid bodies
-@njit(**JIT)
+@njit(**JIT_HOT)
 def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mass, rb_i0,
                           rb_cons_ptr, rb_cons_r0, rb_cons_dir, rb_cons_kind, rb_x, rb_v, rb_w, rb_rot,
                           v, w, f_ext, m_ext, f_int, m_int, grav, alpha, en):
@@ -799,7 +810,7 @@ def rigid_position_update(dt, rb_ptr, rb_node, rb_r0, rb_tie, rb_x, rb_v, rb_w, 
 
 
 # ----------------------------------------------------------------- shells
-@njit(**JIT)
+@njit(**JIT_HOT)
 def shell_forces(x, v, w, conn, thick, e_mod, nu, rho, bend, hgc, dt, sres, f_int, m_int, hg_f, hg_m):
     """Belytschko-Lin-Tsay one-point quadrilateral shell, elastic resultant
     form (Belytschko, Lin & Tsay, CMAME 42, 1984; LS-DYNA Theory Manual,
