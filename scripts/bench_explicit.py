@@ -1,7 +1,7 @@
 """Benchmark of the explicit and coupled cycle: where a cycle's time goes.
 
     python scripts/bench_explicit.py [--cycles 2000] [--sizes 1000 10000] [--cases thesis-sled car]
-                                     [--dt2ms DT [--dt2ms-limit F]] [--cpu]
+                                     [--dt2ms DT [--dt2ms-limit F]] [--subcycle N] [--cpu]
 
 Prints, for the thesis-sled coupled case (decks/baja-car/thesis-sled/
 sled.dat + loose.ain) and the car alone (decks/baja-car/car.dat), the
@@ -227,8 +227,9 @@ def _mass_scaling(model, dt2ms, limit):
     return {"mass_scaling": mass_scaling_from_model(model, dt2ms, limit)}
 
 
-def bench_coupled(cycles, dt2ms=None, limit=None):
-    """The thesis-sled coupled case: the split of `CoupledRun.cycle`."""
+def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1):
+    """The thesis-sled coupled case: the split of `CoupledRun.cycle`
+    (``subcycle``: FE cycles per occupant step, as OCCSUB)."""
     import bajadyn.coupled.run as R
     from bajadyn.ain import read_ain
     from bajadyn.coupled.instruments import Instruments
@@ -245,7 +246,8 @@ def bench_coupled(cycles, dt2ms=None, limit=None):
     ctl = controls_from_model(model, 1.0)
     rs, rcap = rotary_scale_from_model(model)
     cr = R.CoupledRun(model, om, ctl, hourglass=hourglass_from_model(model), rotary_scale=rs,
-                      rotary_max=rcap, **_mass_scaling(model, dt2ms, limit))
+                      rotary_max=rcap, **_mass_scaling(model, dt2ms, limit),
+                      **({"subcycle": subcycle} if subcycle > 1 else {}))
     cr.instruments = Instruments(om, cr.ka, model, cr.sa, len(model.contact_id))
     tm = _Timer()
     ctl.max_cycles = 30                      # warm (compiled already: the cache)
@@ -262,7 +264,8 @@ def bench_coupled(cycles, dt2ms=None, limit=None):
     parts = dict(structure=t.get("structure", 0.0), occupant=t.get("occupant", 0.0))
     parts["coupling"] = t["cycle"] - parts["structure"] - parts["occupant"]
     parts["overhead"] = wall - t["cycle"]
-    _print_split("thesis-sled coupled", cycles, wall, parts, cr.fst.dt_prev, cr.sa, cr.fst)
+    name = "thesis-sled coupled" + (f" (occupant every {subcycle} cycles)" if subcycle > 1 else "")
+    _print_split(name, cycles, wall, parts, cr.fst.dt_prev, cr.sa, cr.fst)
 
 
 def bench_car(cycles, dt2ms=None, limit=None):
@@ -306,6 +309,8 @@ def main(argv=None):
                     help="run the cases with DT2MS mass scaling to the step DT [s]")
     ap.add_argument("--dt2ms-limit", type=float, default=None, metavar="F",
                     help="the added-mass limit (fraction of the model mass; default 0.005)")
+    ap.add_argument("--subcycle", type=int, default=1, metavar="N",
+                    help="thesis-sled: the occupant stepped every N FE cycles (OCCSUB N)")
     ap.add_argument("--cpu", action="store_true",
                     help="time by the process's CPU clock instead of the wall clock")
     a = ap.parse_args(argv)
@@ -320,7 +325,7 @@ def main(argv=None):
         print(f"{n:>9} {bench_beams(n):9.1f} {bench_shells(n):9.1f} {bench_belts(n):9.1f} "
               f"{bench_nodes(n):9.1f}", flush=True)
     if "thesis-sled" in a.cases:
-        bench_coupled(a.cycles, a.dt2ms, a.dt2ms_limit)
+        bench_coupled(a.cycles, a.dt2ms, a.dt2ms_limit, a.subcycle)
     if "car" in a.cases:
         bench_car(a.cycles, a.dt2ms, a.dt2ms_limit)
     return 0

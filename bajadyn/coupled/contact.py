@@ -55,6 +55,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
+from ..explicit.kernels import JIT
 from ..occupant.contact import contact_normal_force
 from ..occupant.functions import eval_func, virgin_work
 
@@ -210,7 +211,7 @@ def fe_contact_forces(t, dt, commit, x, v, node_mass, slave_ptr, slave_node, pai
                       funcs, signs, func_d, part_kind, part_adr, part_num, data,
                       ell_semi, ell_center, ell_rot, ell_power,
                       body_pos, body_rot, body_vel, body_omega,
-                      active, pair_dmax, pair_wmax, delta_buf, ft_ptr, ft_store,
+                      active, pair_dmax, pair_wmax, delta_buf, ft_ptr, ft_store, ft_dirty,
                       f_slave, pen, f_seg, m_seg, f_contact, fn_contact):
     """Contact forces of every CONTACT at time t for a step dt [s] (the
     friction regularisation's stability, `_node_force`; see the module doc).
@@ -222,7 +223,9 @@ def fe_contact_forces(t, dt, commit, x, v, node_mass, slave_ptr, slave_node, pai
     ``pair_dmax``/``pair_wmax``; its stick-slip friction store of slave
     entry j is ``ft_store[ft_ptr[p] + j - slave_ptr[c]]`` (3,) N in the
     segment's axes (`_node_force`; cleared when the node is not in
-    contact).  Outputs (zeroed here): f_slave (n_entry,
+    contact); ``ft_dirty[p]`` 1 while pair p's stores may be nonzero (a pair
+    out of contact clears them once, not every cycle: the seat's 7632
+    stores).  Outputs (zeroed here): f_slave (n_entry,
     3) N on the nodes; pen (n_entry,) m the largest penetration; f_seg,
     m_seg (n_seg, 3) on the segments (moment about the CG); f_contact
     (n_contact, 3) the sum on the FE nodes; fn_contact (n_contact,) the
@@ -262,9 +265,9 @@ def fe_contact_forces(t, dt, commit, x, v, node_mass, slave_ptr, slave_node, pai
             dsum = 0.0
             miss = (cw[0] + half[0] < lo0 or cw[0] - half[0] > hi0 or cw[1] + half[1] < lo1
                     or cw[1] - half[1] > hi1 or cw[2] + half[2] < lo2 or cw[2] - half[2] > hi2)
-            for j in range(j0, j1):
+            for j in range(j0, j0 if miss else j1):     # a missed box: no node, no loop
                 delta_buf[j] = -1.0
-                if miss or active[j] == 0:
+                if active[j] == 0:
                     continue
                 i = slave_node[j]
                 if abs(x[i, 0] - cw[0]) > half[0] or abs(x[i, 1] - cw[1]) > half[1] \
@@ -285,8 +288,12 @@ def fe_contact_forces(t, dt, commit, x, v, node_mass, slave_ptr, slave_node, pai
                 if commit:
                     pair_dmax[pr] = 0.0
                     pair_wmax[pr] = 0.0
-                    ft_store[ft_ptr[pr]:ft_ptr[pr] + j1 - j0] = 0.0
+                    if ft_dirty[pr]:
+                        ft_store[ft_ptr[pr]:ft_ptr[pr] + j1 - j0] = 0.0
+                        ft_dirty[pr] = 0
                 continue
+            if commit:
+                ft_dirty[pr] = 1
             if law[c] == LAW_ATB:
                 ftot = contact_normal_force(dmax_now, 0.0, pair_dmax[pr], pair_wmax[pr],
                                             funcs[c], signs[c], func_d, part_kind, part_adr,
@@ -327,6 +334,35 @@ def fe_contact_forces(t, dt, commit, x, v, node_mass, slave_ptr, slave_node, pai
                 m_seg[s, 2] -= rx * f[1] - ry * f[0]
                 fn_contact[c] += fn
     return count
+
+
+@njit(**JIT)
+def contact_work(dt_prev, has_prev, f_slave, slave_node, v_half, f_seg, m_seg, seg_vel,
+                 seg_omega, f_prev, fs_prev, ms_prev):
+    """(work on the FE nodes, work on the segments) [J] of the contact forces
+    over the last step (`FEContact.account_work`: trapezoidal, 1/2 dt_prev
+    (f^{n-1} + f^n) . v, the previous forces ``f_prev``, ``fs_prev``,
+    ``ms_prev``; zero without ``has_prev``), then those = the forces now.
+    One loop, no temporaries (it runs every FE cycle)."""
+    wn = 0.0
+    wo = 0.0
+    if has_prev and dt_prev > 0.0:
+        for j in range(slave_node.shape[0]):
+            i = slave_node[j]
+            for d in range(3):
+                wn += (f_prev[j, d] + f_slave[j, d]) * v_half[i, d]
+        ws = 0.0
+        wm = 0.0
+        for s in range(f_seg.shape[0]):
+            for d in range(3):
+                ws += (fs_prev[s, d] + f_seg[s, d]) * seg_vel[s, d]
+                wm += (ms_prev[s, d] + m_seg[s, d]) * seg_omega[s, d]
+        wn = 0.5 * dt_prev * wn
+        wo = 0.5 * dt_prev * (ws + wm)
+    f_prev[:, :] = f_slave
+    fs_prev[:, :] = f_seg
+    ms_prev[:, :] = m_seg
+    return wn, wo
 
 
 # ---------------------------------------------------------------------------
@@ -455,6 +491,7 @@ class FEContact:
         nslave = np.diff(self.slave_ptr)
         self.ft_ptr = np.concatenate([[0], np.cumsum(np.repeat(nslave, npair))]).astype(np.int64)
         self.ft_store = np.zeros((int(self.ft_ptr[-1]), 3))
+        self.ft_dirty = np.zeros(len(self.pair_seg), np.uint8)   # 1: a pair's stores may be set
         self.f_slave = np.zeros((ne, 3))
         self.pen = np.zeros(ne)
         self.f_seg = np.zeros((ns, 3))
@@ -464,7 +501,8 @@ class FEContact:
         self.n_touch = 0
         self.work_fe = 0.0       # J, work of the contact forces on the FE nodes
         self.work_occ = 0.0      # J, work of the reactions on the segments
-        self._prev = None
+        self._prev = None        # the last forces (f_slave, f_seg, m_seg) once there are some
+        self._prev_buf = (np.zeros((ne, 3)), np.zeros((ns, 3)), np.zeros((ns, 3)))
         self.notes = [f"{w}: SIDE BOTH acts as TOP (the occupant's ellipsoids are closed "
                       "surfaces)" for w, s in zip(self.where, model.contact_side) if s == "BOTH"]
 
@@ -475,15 +513,15 @@ class FEContact:
         before this cycle's update), on the segments 1/2 (F^{n-1} + F^n) .
         v^n dt_prev (semi-implicit Euler: q^n - q^{n-1} = dt v^n) and the
         moments likewise with omega^n.  Exact for a linear spring (the
-        stored energy 1/2 k delta^2), as the FE's own work accounts."""
-        if self._prev is not None and dt_prev > 0.0:
-            fp, fs, ms = self._prev
-            self.work_fe += 0.5 * dt_prev * float(np.einsum(
-                "ij,ij->", fp + self.f_slave, v_half[self.slave_node]))
-            self.work_occ += 0.5 * dt_prev * float(
-                np.einsum("ij,ij->", fs + self.f_seg, seg_vel)
-                + np.einsum("ij,ij->", ms + self.m_seg, seg_omega))
-        self._prev = (self.f_slave.copy(), self.f_seg.copy(), self.m_seg.copy())
+        stored energy 1/2 k delta^2), as the FE's own work accounts.
+        ``seg_vel``, ``seg_omega``: (>= n_seg, 3), the first n_seg rows used."""
+        has = self._prev is not None
+        wn, wo = contact_work(float(dt_prev), has, self.f_slave, self.slave_node, v_half,
+                              self.f_seg, self.m_seg, seg_vel, seg_omega, *self._prev_buf)
+        if has and dt_prev > 0.0:
+            self.work_fe += wn
+            self.work_occ += wo
+        self._prev = self._prev_buf
 
     @property
     def interface_energy(self):
@@ -500,7 +538,8 @@ class FEContact:
             self.func_d, self.part_kind, self.part_adr, self.part_num, self.func_data,
             self.ell_semi, self.ell_center, self.ell_rot, self.ell_power, body_pos, body_rot,
             body_vel, body_omega, self.active, self.pair_dmax, self.pair_wmax, self._delta,
-            self.ft_ptr, self.ft_store, self.f_slave, self.pen, self.f_seg, self.m_seg, self.f_contact, self.fn_contact)
+            self.ft_ptr, self.ft_store, self.ft_dirty, self.f_slave, self.pen, self.f_seg,
+            self.m_seg, self.f_contact, self.fn_contact)
         return self.n_touch
 
     def add_nodal(self, f_extra):

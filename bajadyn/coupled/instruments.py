@@ -38,8 +38,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from ..errors import InputError
+from ..explicit.kernels import JIT
 from .exchange import local_acceleration
 from .mount import integer_param
 
@@ -50,6 +52,50 @@ G0 = 9.80665
 ACCELEROMETERS = (("head", ("H", "HEAD", "HD")), ("chest", ("UT", "CHEST", "THORAX", "UTOR")),
                   ("pelvis", ("LT", "PELVIS", "PELV", "LTOR")))
 DEFAULT_INSTRUMENT_DT = 1e-4     # s: 10 kHz
+FIRST_ROWS = 4096                # raw samples a table holds before it first grows
+
+
+@njit(**JIT)
+def take_rows(v, idx, out):
+    """out (k, 3) = v[idx] (no temporary: it runs every FE cycle)."""
+    for k in range(idx.shape[0]):
+        for d in range(3):
+            out[k, d] = v[idx[k], d]
+
+
+@njit(**JIT)
+def fe_sample(table, row, t, belt_force, cell_idx, f_contact, e_contact, node_table, node_row,
+              v, node_idx, v_old, h):
+    """Row ``row`` of the FE table: t, the load cells' belt forces, the
+    contacts' forces (n_contact, 3) flattened and their energy (only with
+    contacts): the columns of `Instruments.t_fe`, `belt`, `contact`, `energy`;
+    with ``node_row`` >= 0 that row of ``node_table`` (k, 3) = (v[node_idx] -
+    v_old) / h, the node accelerometers' central difference (h the mean of
+    the two steps [s]), and v_old = v[node_idx] for the next one.  One call
+    per FE cycle."""
+    if node_row >= 0:
+        for k in range(node_idx.shape[0]):
+            for d in range(3):
+                node_table[node_row, k, d] = (v[node_idx[k], d] - v_old[k, d]) / h
+                v_old[k, d] = v[node_idx[k], d]
+    table[row, 0] = t
+    k = 1
+    for c in range(cell_idx.shape[0]):
+        table[row, k] = belt_force[cell_idx[c]]
+        k += 1
+    for c in range(f_contact.shape[0]):
+        for d in range(3):
+            table[row, k] = f_contact[c, d]
+            k += 1
+    if f_contact.shape[0]:
+        table[row, k] = e_contact
+
+
+def _grown(table):
+    """A copy of ``table`` twice as long (its new rows zero)."""
+    grown = np.zeros((2 * table.shape[0],) + table.shape[1:])
+    grown[:table.shape[0]] = table
+    return grown
 
 
 def decimate(t_raw, x_raw, t_out, cutoff_ratio=0.35):
@@ -148,42 +194,106 @@ class Instruments:
         self.cell_id, self.cell_idx = _loadcells(model, sa)
         self.node_id, self.node_idx = _accel_grids(model, sa)
         self.n_contact = int(n_contact)
+        # FE table columns: t, load cells, contact forces (n_contact x 3), contact energy
+        self._fe_width = 1 + len(self.cell_idx) + (3 * self.n_contact + 1 if self.n_contact else 0)
+        self._no_contact = np.zeros((0, 3))
+        self._v0 = np.zeros((0, 3))          # stands for v when record_fe has none
         self.clear()
 
     def clear(self):
-        self.t_occ, self.acc = [], []
-        self.t_fe, self.belt, self.contact, self.energy = [], [], [], []
-        self.node_acc = []
-        self._v_old = None
+        """Drop every sample (the tables restart small)."""
+        k, m = len(self.acc_seg), len(self.node_idx)
+        self._t_occ, self._acc, self._n_occ = np.zeros(FIRST_ROWS), np.zeros((FIRST_ROWS, k, 3)), 0
+        self._fe, self._n_fe = np.zeros((FIRST_ROWS, self._fe_width)), 0
+        self._node_acc, self._n_node_acc = np.zeros((FIRST_ROWS, m, 3)), 0
+        self._v_old = np.zeros((m, 3))
+        self._have_v_old = False
+        self._needs_velocity = m > 0
         self._dt_old = 0.0
+
+    # the raw samples so far (views of the tables; empty when the run has no such channel)
+    @property
+    def t_occ(self):
+        return self._t_occ[:self._n_occ]
+
+    @property
+    def acc(self):
+        """(n, k, 3) m/s^2: the accelerometers' readings at `t_occ`."""
+        return self._acc[:self._n_occ]
+
+    @property
+    def t_fe(self):
+        return self._fe[:self._n_fe, 0]
+
+    @property
+    def belt(self):
+        """(n, n_cell) N: the load cells' tensions at `t_fe`."""
+        nc = len(self.cell_idx)
+        return self._fe[:self._n_fe, 1:1 + nc] if nc else self._fe[:0, 0]
+
+    @property
+    def contact(self):
+        """(n, n_contact, 3) N: each CONTACT's force on the FE nodes at `t_fe`."""
+        a, nc = 1 + len(self.cell_idx), self.n_contact
+        return self._fe[:self._n_fe, a:a + 3 * nc].reshape(-1, nc, 3) if nc else self._fe[:0, 0]
+
+    @property
+    def energy(self):
+        """(n,) J: the FE contacts' interface energy at `t_fe`."""
+        return self._fe[:self._n_fe, -1] if self.n_contact else self._fe[:0, 0]
+
+    @property
+    def node_acc(self):
+        """(n, m, 3) m/s^2: the node accelerometers' central differences."""
+        return self._node_acc[:self._n_node_acc]
+
+    @property
+    def needs_velocity(self):
+        """True when the node accelerometers have no v^{n-1/2} for the next
+        `record_fe`: `keep_velocity` (re)starts them (each `record_fe` keeps
+        its v^{n+1/2} as the next cycle's, valid while nothing changes the
+        velocities between cycles; `clear` drops it)."""
+        return self._needs_velocity
 
     def keep_velocity(self, v, dt_old):
         """v^{n-1/2} of the node accelerometers and the step before, ahead of
         the FE cycle that `record_fe` records (``dt_old`` 0 on the first)."""
         if len(self.node_idx):
-            self._v_old = v[self.node_idx]
+            take_rows(v, self.node_idx, self._v_old)
+            self._have_v_old = True
             self._dt_old = float(dt_old)
 
     def record_occupant(self, t, body_rot, body_acc):
         """Accelerometer readings at time t (the occupant's force evaluation)."""
         if not len(self.acc_seg):
             return
-        self.t_occ.append(float(t))
-        self.acc.append(local_acceleration(body_rot, body_acc, self.acc_seg, self.gravity))
+        n = self._n_occ
+        if n == len(self._t_occ):
+            self._t_occ, self._acc = _grown(self._t_occ), _grown(self._acc)
+        self._t_occ[n] = t
+        local_acceleration(body_rot, body_acc, self.acc_seg, self.gravity, self._acc, n)
+        self._n_occ = n + 1
 
     def record_fe(self, t, belt_force, f_contact, e_contact, v=None, dt=None):
         """The FE cycle t^n -> t^n + dt: belt and contact values at t^n; with
         ``v`` (v^{n+1/2}) the node accelerometers' a^n (`keep_velocity` gave
         v^{n-1/2})."""
-        self.t_fe.append(float(t))
-        if len(self.cell_idx):
-            self.belt.append(np.asarray(belt_force)[self.cell_idx].copy())
-        if self.n_contact:
-            self.contact.append(np.asarray(f_contact).copy())
-            self.energy.append(float(e_contact))
-        if len(self.node_idx) and v is not None and self._v_old is not None:
-            self.node_acc.append((v[self.node_idx] - self._v_old)
-                                 / (0.5 * (self._dt_old + dt)))
+        n, k = self._n_fe, -1
+        if n == len(self._fe):
+            self._fe = _grown(self._fe)
+        h = 1.0
+        if len(self.node_idx) and v is not None and self._have_v_old:
+            k = self._n_node_acc
+            if k == len(self._node_acc):
+                self._node_acc = _grown(self._node_acc)
+            self._n_node_acc = k + 1
+            h = 0.5 * (self._dt_old + dt)
+            self._dt_old = float(dt)          # with v, the next cycle's v^{n-1/2} (fe_sample)
+            self._needs_velocity = False
+        fe_sample(self._fe, n, float(t), belt_force, self.cell_idx,
+                  f_contact if self.n_contact else self._no_contact, float(e_contact),
+                  self._node_acc, k, self._v0 if v is None else v, self.node_idx, self._v_old, h)
+        self._n_fe = n + 1
 
     def channels(self, dt_out, t_end=None):
         """{name: (t, values)} filtered and decimated to ``dt_out`` on one

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ModelError
+from ..explicit.kernels import JIT
 
 
 def _card_of(model, name, key, value):
@@ -59,7 +60,28 @@ def _inertia_like(q):
     return np.eye(3) * np.einsum("ij,ij->", q, q) - q.T @ q
 
 
-@njit(cache=True, nogil=True)
+@njit(**JIT)
+def _inv3(a, out):
+    """out = a^-1 (3 x 3) by cofactors; returns det a.  Loops, not
+    np.linalg: a LAPACK call costs ~15 us with the caches cold, as they are
+    after the structure's step."""
+    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
+    out[0, 0] = c00 / det
+    out[1, 0] = c01 / det
+    out[2, 0] = c02 / det
+    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) / det
+    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) / det
+    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) / det
+    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) / det
+    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) / det
+    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
+    return det
+
+
+@njit(**JIT)
 def _inv_inertia_like(q):
     """J^-1 for J = sum (|q_i|^2 I - q_i q_i^T) (3 x 3, symmetric)."""
     j = np.zeros((3, 3))
@@ -69,10 +91,74 @@ def _inv_inertia_like(q):
             j[a, a] += qq
             for b in range(3):
                 j[a, b] -= q[i, a] * q[i, b]
-    return np.linalg.inv(j)
+    out = np.empty((3, 3))
+    _inv3(j, out)
+    return out
 
 
-@njit(cache=True, nogil=True)
+@njit(**JIT)
+def _mat_vec(a, x):
+    """a (3, 3) @ x (3,) by loops (no BLAS call)."""
+    y = np.empty(3)
+    for i in range(3):
+        y[i] = a[i, 0] * x[0] + a[i, 1] * x[1] + a[i, 2] * x[2]
+    return y
+
+
+@njit(**JIT)
+def _mat_mat(a, b):
+    """a (3, 3) @ b (3, 3) by loops (no BLAS call)."""
+    c = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            c[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+    return c
+
+
+@njit(**JIT)
+def _kabsch_svd(h):
+    """The rotation R minimising sum |R p_i - q_i|^2 for H = sum p_i q_i^T
+    by the SVD H = U S V^T: R = V diag(1, 1, det) U^T (a reflection avoided)."""
+    u, _, vt = np.linalg.svd(h)
+    r = vt.T @ u.T
+    if np.linalg.det(r) <= 0:
+        dm = np.eye(3)
+        dm[2, 2] = -1.0
+        r = vt.T @ dm @ u.T
+    return r
+
+
+@njit(**JIT)
+def _kabsch(h):
+    """`_kabsch_svd`'s R for H = sum p_i q_i^T: with det H > 0 it is the
+    orthogonal polar factor of H^T (H^T = V S U^T = (V U^T)(U S U^T)), found
+    by the scaled Newton iteration X <- (g X + X^-T / g) / 2 (quadratic
+    convergence, ~8 iterations of a 3 x 3 inverse); the SVD otherwise (a
+    degenerate or reflected H), or if the iteration does not converge."""
+    x = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            x[i, j] = h[j, i]
+    xi = np.empty((3, 3))
+    change = np.inf
+    for it in range(50):
+        det = _inv3(x, xi)
+        if not det > 0.0:
+            return _kabsch_svd(h)
+        # determinant scaling while far from orthogonal (speeds the first steps)
+        g = abs(det) ** (-1.0 / 3.0) if change > 1e-2 else 1.0
+        change = 0.0
+        for i in range(3):
+            for j in range(3):
+                new = 0.5 * (g * x[i, j] + xi[j, i] / g)
+                change += (new - x[i, j]) ** 2
+                x[i, j] = new
+        if change < 1e-20:          # |dX| < 1e-10: quadratic, the error left is ~1e-20
+            return x
+    return _kabsch_svd(h)
+
+
+@njit(**JIT)
 def _fit(x, v, idx, p0, o_rel, rot0):
     """Pose and rigid velocity of the nodes ``idx`` (module doc): (c, R,
     origin, q, v_c, w, v_origin, R rot0)."""
@@ -86,16 +172,15 @@ def _fit(x, v, idx, p0, o_rel, rot0):
     c /= n
     vc /= n
     q = np.empty((n, 3))
+    h = np.zeros((3, 3))                  # H = p0^T q
     for i in range(n):
         for d in range(3):
             q[i, d] = x[idx[i], d] - c[d]
-    u, _, vt = np.linalg.svd(p0.T @ q)
-    r = vt.T @ u.T
-    if np.linalg.det(r) <= 0:
-        dm = np.eye(3)
-        dm[2, 2] = -1.0
-        r = vt.T @ dm @ u.T
-    ro = r @ o_rel
+        for a in range(3):
+            for d in range(3):
+                h[a, d] += p0[i, a] * q[i, d]
+    r = _kabsch(h)
+    ro = _mat_vec(r, o_rel)
     o = np.empty(3)
     for d in range(3):           # loops, not c + ...: no broadcasting code (cold compile)
         o[d] = c[d] + ro[d]
@@ -107,20 +192,20 @@ def _fit(x, v, idx, p0, o_rel, rot0):
         m[0] += q[i, 1] * a2 - q[i, 2] * a1
         m[1] += q[i, 2] * a0 - q[i, 0] * a2
         m[2] += q[i, 0] * a1 - q[i, 1] * a0
-    w = _inv_inertia_like(q) @ m
+    w = _mat_vec(_inv_inertia_like(q), m)
     oc0, oc1, oc2 = o[0] - c[0], o[1] - c[1], o[2] - c[2]
     vo = np.empty(3)
     vo[0] = vc[0] + (w[1] * oc2 - w[2] * oc1)
     vo[1] = vc[1] + (w[2] * oc0 - w[0] * oc2)
     vo[2] = vc[2] + (w[0] * oc1 - w[1] * oc0)
-    return c, r, o, q, vc, w, vo, r @ rot0
+    return c, r, o, q, vc, w, vo, _mat_mat(r, rot0)
 
 
-@njit(cache=True, nogil=True)
+@njit(**JIT)
 def _distribute(force, moment_c, q, out):
     """out (n, 3) = force / n + theta x q_i, theta = J^-1 moment_c."""
     n = q.shape[0]
-    th = _inv_inertia_like(q) @ moment_c
+    th = _mat_vec(_inv_inertia_like(q), moment_c)
     for i in range(n):
         out[i, 0] = force[0] / n + th[1] * q[i, 2] - th[2] * q[i, 1]
         out[i, 1] = force[1] / n + th[2] * q[i, 0] - th[0] * q[i, 2]

@@ -76,10 +76,11 @@ from ..occupant.state import set_from_poses
 from ..occupant.tree import kernel_arrays
 from ..results import ResultsWriter, default_output
 from .contact import FEContact
-from .exchange import (gather_loads, keep_loads, keep_velocities, momentum, mount_loads,
-                       occupant_state_ok, occupant_work, vehicle_kinematics, vehicle_load)
+from .exchange import (accumulate_block, after_occupant_step, block_mean_load,
+                       extrapolate_poses, gather_loads, low_pass_vehicle, momentum,
+                       occupant_work, vehicle_kinematics)
 from .instruments import DEFAULT_INSTRUMENT_DT, Instruments
-from .mount import integer_param, mount_from_model
+from .mount import _power, integer_param, mount_from_model
 
 log = logging.getLogger("bajadyn.coupled")
 
@@ -88,6 +89,8 @@ REFUSAL = ("coupled structure + occupant runs are not available for this deck: t
            "(see docs/deck-format.md); otherwise run the deck and the occupant file separately")
 
 __all__ = ["CoupledRun", "run_coupled", "REFUSAL"]
+
+VEHICLE_FILTER = math.exp(-0.5)   # per block: the filter's time constant is two blocks
 
 
 class CoupledRun:
@@ -128,7 +131,7 @@ class CoupledRun:
                 raise InputError(REFUSAL)
         self.occupant_dt = float(occupant_dt)
         self.ost = occupant_init_state(om, self.ka) if ost is None else ost
-        self.f_extra = np.zeros((self.sa.n_node, 3))
+        self.f_extra = np.zeros((self.sa.n_node, 3))   # the mount's and contacts' loads only
         self.force = np.zeros(3)
         self.moment_c = np.zeros(3)
         self.centroid = np.zeros(3)
@@ -141,13 +144,18 @@ class CoupledRun:
         self._blk_h = 0.0                         # sum of the block's earlier FE steps [s]
         self._blk_hf = np.zeros((om.n_seg, 3))    # sum h f_seg, h m_seg of those cycles
         self._blk_hm = np.zeros((om.n_seg, 3))
-        self._veh = (None, None, None)
+        # the mount fit of the block start (centroid, node offsets q, vehicle origin), in place
+        nm = self.mount.n if self.mount else 0
+        self._veh_fit = (np.zeros(3), np.zeros((nm, 3)), np.zeros(3))
         self._t_block = 0.0
         self._pose0 = None
         self._f_mount_prev = np.zeros((self.mount.n if self.mount else 0, 3))
         self._f_mount_new = np.zeros((self.mount.n if self.mount else 0, 3))
+        self._f_mount_last = np.zeros((self.mount.n if self.mount else 0, 3))  # a block's end
         self._mount_idx = self.mount.idx if self.mount else np.zeros(0, np.int64)
-        self._no_slaves = (np.zeros(0, np.int64), np.zeros((0, 3)))
+        # the FE contacts' nodal loads (arrays the contacts fill in place), for gather_loads
+        self._slaves = (self.fe.slave_node, self.fe.f_slave) if self.fe is not None else \
+            (np.zeros(0, np.int64), np.zeros((0, 3)))
         free = self.sa.node_mass.copy()
         free[self.sa.rb_node] = 0.0
         self._free_mass = free                    # kg, 0 on rigid-body members (momentum)
@@ -159,7 +167,7 @@ class CoupledRun:
         # (t, v_origin, omega) of the last two rigid fits of the nodal velocities
         self._samples = np.zeros((2, 7))
         self._n_samples = 0
-        self._veh_filter = None       # sub-cycled: (v_origin, omega) low-passed
+        self._veh_filter = None       # sub-cycled: (2, 3) v_origin, omega low-passed
         n, nq = om.n_seg, len(self.ost.qvel)
         # the occupant's last step for its energy account (`_account_occupant`):
         # velocities before it, its loads (total, external), joint forces
@@ -177,10 +185,11 @@ class CoupledRun:
             return None, None, None
         s = self.ost
         t_s = fst.t - 0.5 * fst.dt_prev      # v^{n-1/2} (cycle 0: v^0 at t^0)
-        c, q, o, self._n_samples = vehicle_kinematics(
+        c, q, o = self._veh_fit
+        self._n_samples = vehicle_kinematics(
             fst.x, fst.v, m.idx, m.p0, m.o_rel, m.rot0, t_s, fst.t, self._samples,
             self._n_samples, self.nv, s.body_pos, s.body_rot, s.body_vel, s.body_omega,
-            s.body_acc, s.body_alpha)
+            s.body_acc, s.body_alpha, c, q, o)
         if self.subcycle > 1:
             self._filter_vehicle_velocity()
         return c, q, o
@@ -200,16 +209,10 @@ class CoupledRun:
         velocity in the results and the anchor accelerations' w x v term.
         Lockstep runs are unchanged."""
         s, b = self.ost, self.nv
-        v, w = s.body_vel[b].copy(), s.body_omega[b].copy()
         if self._veh_filter is None:
-            self._veh_filter = (v, w)
+            self._veh_filter = np.array([s.body_vel[b], s.body_omega[b]])
             return
-        a = math.exp(-0.5)                  # once per block: time constant two blocks
-        vf, wf = self._veh_filter
-        vf = a * vf + (1.0 - a) * v
-        wf = a * wf + (1.0 - a) * w
-        self._veh_filter = (vf, wf)
-        s.body_vel[b], s.body_omega[b] = vf, wf
+        low_pass_vehicle(self._veh_filter, s.body_vel, s.body_omega, b, VEHICLE_FILTER)
 
     def _rigid_fe_velocity(self, v):
         """(origin, v_origin, omega) of the vehicle's rigid velocity field
@@ -265,14 +268,14 @@ class CoupledRun:
         fe, fst = self.fe, self.fst
         first = self._k == 0
         if first:
-            self._veh = self._vehicle_kinematics()
+            self._vehicle_kinematics()
             a = s.arrays()
             dynamics.kinematics(ka, a.qpos, a.qvel, a.body_pos, a.body_rot, a.body_vel,
                                 a.body_omega, a.seg_qrel)      # segment poses at t^n
             self._account_occupant()
             self._t_block = fst.t
             self._blk_h = 0.0
-            if self.subcycle > 1:
+            if self.subcycle > 1 and fe is not None:   # only the contacts move the poses
                 self._pose0 = (s.body_pos[:n].copy(), s.body_rot[:n].copy(),
                                s.body_vel[:n].copy(), s.body_omega[:n].copy())
         elif fe is not None:
@@ -283,36 +286,30 @@ class CoupledRun:
                 or dt_blk + dt > self.occ_cap * (1.0 + 1e-12))
         if fe is not None:
             fe.evaluate(fst.t, dt, fst.x, fst.v, s.body_pos, s.body_rot, s.body_vel, s.body_omega)
-            fe.account_work(fst.dt_prev, fst.v, s.body_vel[:n], s.body_omega[:n])
+            fe.account_work(fst.dt_prev, fst.v, s.body_vel, s.body_omega)
         if last:
-            self._occupant_step(dt_blk)
+            self._occupant_step(dt_blk, h_before, dt)
             if self.mount is not None:
-                c, q, o = self._veh
-                # impulse of the block = dt_blk f_new: the earlier cycles carried f_prev
-                f_new = self._f_mount_new
-                self.f_nodes = mount_loads(self.force, self.moment_c, q, f_new,
-                                           self._f_mount_prev, h_before, dt)
-                self._f_mount_prev, self._f_mount_new = f_new, self._f_mount_prev
+                self.f_nodes = self._f_mount_last
+                self._f_mount_prev, self._f_mount_new = self._f_mount_new, self._f_mount_prev
             self._k = 0
         else:
             if fe is not None:
-                self._blk_hf += dt * fe.f_seg
-                self._blk_hm += dt * fe.m_seg
+                accumulate_block(self._blk_hf, self._blk_hm, dt, fe.f_seg, fe.m_seg)
             if self.mount is not None:
                 self.f_nodes = self._f_mount_prev
             self._blk_h = dt_blk
             self._k += 1
-        slaves = (fe.slave_node, fe.f_slave) if fe is not None else self._no_slaves
-        gather_loads(self.f_extra, self._mount_idx, self.f_nodes, *slaves)
+        gather_loads(self.f_extra, self._mount_idx, self.f_nodes, *self._slaves)
         if on_velocity is not None or self.track_momentum:
             self.p_total = self.momentum()
         ins = self.instruments
-        if ins is not None:
+        if ins is not None and ins.needs_velocity:
             ins.keep_velocity(fst.v, fst.dt_prev if fst.cycle else 0.0)
         step(self.sa_step, fst, dt, f_extra=self.f_extra, on_velocity=on_velocity,
              damping=self.ctl.damping)
         if self.mount is not None:
-            self.interface_work += dt * self.mount.power(self.f_nodes, fst.v)
+            self.interface_work += dt * _power(self.f_nodes, fst.v, self._mount_idx)
         if ins is not None and fe is not None:
             ins.record_fe(fst.t - dt, fst.belt_res, fe.f_contact, fe.interface_energy,
                           fst.v, dt)
@@ -322,76 +319,71 @@ class CoupledRun:
     def _extrapolate(self, tau):
         """Segment poses tau after the block start, moving with the block
         start's velocities (positions linear, rotations exp(tau omega) R)."""
-        s, n = self.ost, self.om.n_seg
-        p0, r0, v0, w0 = self._pose0
-        s.body_pos[:n] = p0 + tau * v0
-        th = tau * w0
-        ang = np.linalg.norm(th, axis=1)
-        small = ang < 1e-12
-        ax = th / np.where(small, 1.0, ang)[:, None]
-        k = np.zeros((n, 3, 3))
-        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -ax[:, 2], ax[:, 1], -ax[:, 0]
-        k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = ax[:, 2], -ax[:, 1], ax[:, 0]
-        sn, cs = np.sin(ang)[:, None, None], (1.0 - np.cos(ang))[:, None, None]
-        rot = np.eye(3) + sn * k + cs * (k @ k)
-        s.body_rot[:n] = rot @ r0
+        s = self.ost
+        extrapolate_poses(float(tau), *self._pose0, s.body_pos, s.body_rot)
 
-    def _occupant_step(self, dt_occ):
+    def _occupant_step(self, dt_occ, h_before, dt):
         """The occupant's step over the block: state and vehicle at the block
-        start, the block's mean contact force as its external load."""
+        start, the block's mean contact force as its external load.  With a
+        mount, its reaction goes to the nodes: ``_f_mount_new`` its
+        distribution, ``_f_mount_last`` the loads of this cycle (step dt [s];
+        the block's impulse is dt_occ f_new, its earlier cycles, h_before [s],
+        carried ``_f_mount_prev``)."""
         s, ka, b, n = self.ost, self.ka, self.nv, self.om.n_seg
         fe, fst = self.fe, self.fst
-        if self.subcycle > 1:
-            s.body_pos[:n], s.body_rot[:n], s.body_vel[:n], s.body_omega[:n] = self._pose0
-        if fe is not None or self.settle_damping:
-            s.f_ext[:n] = 0.0
-            s.m_ext[:n] = 0.0
+        if self.subcycle > 1 and fe is not None:   # back from `_extrapolate` (velocities kept)
+            s.body_pos[:n], s.body_rot[:n] = self._pose0[:2]
         if fe is not None:
             # the block's mean: f_last + sum_k h_k (f_k - f_last) / dt_occ
-            h, f_last, m_last = self._blk_h, fe.f_seg, fe.m_seg
-            s.f_ext[:n] = f_last + (self._blk_hf - h * f_last) / dt_occ
-            s.m_ext[:n] = m_last + (self._blk_hm - h * m_last) / dt_occ
-            self._blk_hf[:] = 0.0
-            self._blk_hm[:] = 0.0
+            block_mean_load(s.f_ext, s.m_ext, fe.f_seg, fe.m_seg, self._blk_hf, self._blk_hm,
+                            self._blk_h, float(dt_occ))
+        elif self.settle_damping:
+            s.f_ext[:n] = 0.0
+            s.m_ext[:n] = 0.0
         if self.settle_damping:
             self._occupant_drag()
-        if self.account_energy:
-            keep_velocities(n, s.body_vel, s.body_omega, s.qvel, self._occ_v0, self._occ_w0,
-                            self._occ_qv0)
         dynamics.step_euler(ka, s.arrays(), float(dt_occ), False)
-        if not occupant_state_ok(s.qpos, s.qvel, s.qacc, s.body_acc, n, 1e5):
+        # check; the forces of this step (evaluated inside step_euler at the block start)
+        # kept for the energy account; the load on the vehicle and the mount nodes
+        ok, finite = after_occupant_step(
+            n, 1e5, s.qpos, s.qvel, s.qacc, s.body_acc, self.account_energy, s.f_total,
+            s.m_total, s.f_ext, s.m_ext, s.tau, self._occ_loads,
+            b if self.mount is not None else -1, self._veh_fit,
+            (self.force, self.moment_c, self.centroid),
+            (self._f_mount_new, self._f_mount_prev, self._f_mount_last), float(h_before),
+            float(dt))
+        if not ok:
             check_state(ka, s, self.om.seg_name, max_accel=1e5)
             if not np.all(np.isfinite(s.qacc)):
                 raise NumericalError(f"t = {fst.t:.6g} s: the occupant's accelerations are not "
                                      "finite")
         if self.account_energy:
-            # forces of this step (evaluated inside step_euler at the block start)
-            keep_loads(n, s.f_total, s.m_total, s.f_ext, s.m_ext, s.tau, *self._occ_loads)
             self._occ_prev = float(dt_occ)
         if self.instruments is not None:
             self.instruments.record_occupant(self._t_block, s.body_rot, s.body_acc)
-        if self.mount is not None:
-            c, q, o = self._veh
-            finite, self.force, self.moment_c = vehicle_load(s.f_total, s.m_total, b, o, c)
-            if not finite:
-                raise NumericalError(f"t = {fst.t:.6g} s: the occupant's load on the vehicle is "
-                                     "not finite")
-            self.centroid = c
+        if not finite:
+            raise NumericalError(f"t = {fst.t:.6g} s: the occupant's load on the vehicle is "
+                                 "not finite")
 
     def _account_occupant(self):
         """Work of the occupant's forces over its last step (call with the
         kinematics at the new block start): applied forces and moments
         (contacts, belts, the FE contacts' reactions) and joint forces, each
         with the step's mean velocity (v^n + v^{n+1}) / 2 (semi-implicit
-        Euler); the FE contacts' share separately."""
+        Euler); the FE contacts' share separately.  With the account on, the
+        velocities now are kept as the next step's start (`keep_velocities`:
+        nothing changes them before the step, `_extrapolate` moves only poses)."""
         h = self._occ_prev
         self._occ_prev = None
-        if h is None:
+        keep = self.account_energy
+        if h is None and not keep:
             return
         s = self.ost
-        applied, fe, joint = occupant_work(self.om.n_seg, h, *self._occ_loads, self._occ_v0,
-                                           self._occ_w0, self._occ_qv0, s.body_vel,
-                                           s.body_omega, s.qvel)
+        applied, fe, joint = occupant_work(self.om.n_seg, 0.0 if h is None else h,
+                                           *self._occ_loads, self._occ_v0, self._occ_w0,
+                                           self._occ_qv0, s.body_vel, s.body_omega, s.qvel, keep)
+        if h is None:
+            return
         self.occ_work_applied += applied
         self.occ_work_fe += fe
         self.occ_work_joint += joint
