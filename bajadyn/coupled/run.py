@@ -147,6 +147,11 @@ class CoupledRun:
         # the mount fit of the block start (centroid, node offsets q, vehicle origin), in place
         nm = self.mount.n if self.mount else 0
         self._veh_fit = (np.zeros(3), np.zeros((nm, 3)), np.zeros(3))
+        # sub-cycled without FE contacts: the occupant steps at its block's start
+        # and the structure carries that step's load through the block (`_begin_block`)
+        self._start_scheme = self.subcycle > 1 and self.fe is None
+        self._n_blk = 1                           # FE cycles of the current block (start scheme)
+        self._t_occ = 0.0                         # the occupant's clock (start scheme) [s]
         self._t_block = 0.0
         self._pose0 = None
         self._f_mount_prev = np.zeros((self.mount.n if self.mount else 0, 3))
@@ -190,7 +195,7 @@ class CoupledRun:
             fst.x, fst.v, m.idx, m.p0, m.o_rel, m.rot0, t_s, fst.t, self._samples,
             self._n_samples, self.nv, s.body_pos, s.body_rot, s.body_vel, s.body_omega,
             s.body_acc, s.body_alpha, c, q, o)
-        if self.subcycle > 1:
+        if self.subcycle > 1 and not self._start_scheme:
             self._filter_vehicle_velocity()
         return c, q, o
 
@@ -260,10 +265,12 @@ class CoupledRun:
                             a.body_omega, a.seg_qrel)
 
     # ------------------------------------------------------------------
-    def cycle(self, dt, on_velocity=None, end_block=False):
+    def cycle(self, dt, on_velocity=None, end_block=False, t_stop=math.inf):
         """One FE cycle t^n -> t^n + dt; the occupant steps in the last FE
-        cycle of each block of ``subcycle`` cycles (module doc, "Sub-cycling").
-        ``end_block`` ends the block at this cycle (an output frame next)."""
+        cycle of each block of ``subcycle`` cycles (docs/coupled.md, "Occupant
+        sub-cycling"), without FE contacts in its first (`_begin_block`).
+        ``end_block`` ends the block at this cycle (an output frame next);
+        ``t_stop`` [s]: the next output frame or the end (blocks end there)."""
         s, ka, n = self.ost, self.ka, self.om.n_seg
         fe, fst = self.fe, self.fst
         first = self._k == 0
@@ -275,6 +282,15 @@ class CoupledRun:
             self._account_occupant()
             self._t_block = fst.t
             self._blk_h = 0.0
+            if self._start_scheme:
+                self._begin_block(dt, t_stop)
+        if self._start_scheme:
+            self._k += 1
+            if end_block or self._k >= self._n_blk:
+                self._k = 0
+            self._fe_step(dt, on_velocity)
+            return
+        if first:
             if self.subcycle > 1 and fe is not None:   # only the contacts move the poses
                 self._pose0 = (s.body_pos[:n].copy(), s.body_rot[:n].copy(),
                                s.body_vel[:n].copy(), s.body_omega[:n].copy())
@@ -300,6 +316,39 @@ class CoupledRun:
                 self.f_nodes = self._f_mount_prev
             self._blk_h = dt_blk
             self._k += 1
+        self._fe_step(dt, on_velocity)
+
+    def _begin_block(self, dt, t_stop):
+        """Sub-cycled run without FE contacts: the occupant's step over the
+        block starting now, from the state and vehicle at its start; the
+        structure carries its load on the vehicle through the block.  (The
+        block-end scheme, which FE contacts need for the block's mean
+        contact force, gives the structure that load a block late, as an
+        impulse in the block's last cycle: a delayed stiffness, which pumped
+        the thesis sled's frame, hourglass energy 1 -> 57 J in 0.6 s at
+        OCCSUB 8; docs/coupled.md, session 10.)  The block has ``subcycle``
+        cycles, fewer at the occupant's step cap or before ``t_stop``; the
+        occupant's clock absorbs a block the time loop ends early or a step
+        that changes within one."""
+        fst = self.fst
+        nb = min(self.subcycle, max(1, int(self.occ_cap * (1.0 + 1e-12) / dt)))
+        if math.isfinite(t_stop):
+            nb = min(nb, max(1, math.ceil((t_stop - fst.t) / dt - 0.5)))
+        self._n_blk = nb
+        if fst.cycle == 0 or self._t_occ < fst.t - 1e-3 * dt:
+            self._t_occ = fst.t
+        h = fst.t + nb * dt - self._t_occ
+        if h <= 0.25 * dt:          # ahead already (a block ended early): the load holds
+            return
+        self._occupant_step(h, 0.0, dt)
+        self._t_occ += h
+        if self.mount is not None:
+            self.f_nodes = self._f_mount_last       # = the new distribution (h_before 0)
+
+    def _fe_step(self, dt, on_velocity):
+        """The structure's cycle with the mount's and the FE contacts' loads,
+        the interface work and the instruments."""
+        fe, fst = self.fe, self.fst
         gather_loads(self.f_extra, self._mount_idx, self.f_nodes, *self._slaves)
         if on_velocity is not None or self.track_momentum:
             self.p_total = self.momentum()

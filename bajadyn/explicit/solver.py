@@ -541,15 +541,16 @@ def run(sa: StructArrays, st: State, ctl: Controls, output=None, progress=None, 
     is called at t = 0, every ``ctl.output_dt`` and at the end (at the
     velocity point of the cycle); the energy balance is checked there and
     every ``check_every`` cycles (`check_energy_balance` with ``label``,
-    ``cause``).  ``cycle(dt, on_velocity, end_block=...)`` advances one cycle
+    ``cause``).  ``cycle(dt, on_velocity, end_block=..., t_stop=...)`` advances one cycle
     (default `step`); ``end_block`` is True when an output frame or the end
-    comes after it (a sub-cycled occupant ends its block there).
+    comes after it (a sub-cycled occupant ends its block there), ``t_stop``
+    the time of the next output frame or the end [s].
     ``dt_cap`` [s] caps an INISTEP.  Returns a summary dict (cycles, dt
     figures, controlling element, wall time, wall per cycle, final
     energies).  Raises `NumericalError` (NaN, dt below min_step, energy
     error above energy_tol)."""
     if cycle is None:
-        def cycle(dt, on_velocity, end_block):
+        def cycle(dt, on_velocity, end_block, t_stop):
             step(sa, st, dt, on_velocity=on_velocity, damping=ctl.damping)
     out_dt = ctl.output_dt or ctl.end_time / 200.0
     compute_forces(sa, st, 0.0)          # shells' first estimate
@@ -602,7 +603,7 @@ def run(sa: StructArrays, st: State, ctl: Controls, output=None, progress=None, 
                 cb = check
             else:
                 cb = None
-            cycle(dt, cb, end_block=end_block)
+            cycle(dt, cb, end_block=end_block, t_stop=min(nxt, t_end))
             next_out = nxt
             if st.cycle % 256 == 0 or last:
                 prog.update(min(st.t, t_end))
