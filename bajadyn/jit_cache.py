@@ -6,9 +6,13 @@ numba compiles the kernels on their first call and caches the machine code
 site-packages usually cannot write: every run would compile again (minutes).
 :func:`configure` (called by ``import bajadyn``, before any kernel module
 imports numba) therefore points ``NUMBA_CACHE_DIR`` at a per-user cache
-directory unless the user set it.  numba keys each entry by the source file's
-path and modification time, so several checkouts or versions share the
-directory without mixing.
+directory unless the user set it.  numba keys each entry by its own source
+file's path and modification time only, yet it links the code of callees in
+other files into the caller's entry: after a change of ``mount.py`` the cached
+``exchange.vehicle_kinematics`` kept running the old mount fit (found in
+session 10).  The directory is therefore one per content of the package's
+kernel sources (`kernel_fingerprint`): any change of a kernel file compiles
+everything once more, and nothing stale is ever loaded.
 
 :func:`announce_compile` prints one line on stderr before a run's first
 kernel call when those kernels are not in the cache yet, so a first run does
@@ -16,22 +20,47 @@ not look hung.
 """
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import sys
 import tempfile
 
-__all__ = ["default_cache_dir", "configure", "is_cached", "announce_compile", "kernel_only"]
+__all__ = ["default_cache_dir", "configure", "is_cached", "announce_compile", "kernel_only",
+           "kernel_fingerprint"]
+
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def kernel_fingerprint(root=PACKAGE_DIR):
+    """12 hex digits of a hash of the path and text of every ``.py`` file
+    under ``root`` that defines numba kernels (mentions ``njit`` or
+    ``kernel_only``).  Reads the sources (~2 ms), never imports them."""
+    h = hashlib.sha1()
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if not name.endswith(".py"):
+                continue
+            path = os.path.join(folder, name)
+            with open(path, "rb") as f:
+                text = f.read()
+            if b"njit" in text or b"kernel_only" in text:
+                h.update(os.path.relpath(path, root).replace(os.sep, "/").encode() + b"\0")
+                h.update(text + b"\0")
+    return h.hexdigest()[:12]
 
 
 def default_cache_dir():
-    """The per-user numba cache directory: ``$XDG_CACHE_HOME/bajadyn/numba``
-    (``~/.cache/bajadyn/numba``; ``%LOCALAPPDATA%\\bajadyn\\numba`` on Windows)."""
+    """The per-user numba cache directory of these kernel sources:
+    ``$XDG_CACHE_HOME/bajadyn/numba/<kernel_fingerprint>``
+    (``~/.cache/bajadyn/numba/...``; ``%LOCALAPPDATA%\\bajadyn\\numba\\...`` on
+    Windows)."""
     if sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
         base = os.environ["LOCALAPPDATA"]
     else:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "bajadyn", "numba")
+    return os.path.join(base, "bajadyn", "numba", kernel_fingerprint())
 
 
 def _writable(path):

@@ -30,9 +30,29 @@ def test_user_cache_dir_by_default(tmp_path):
         import os, bajadyn, numba.core.config as c
         print(os.environ["NUMBA_CACHE_DIR"]); print(c.CACHE_DIR)
         """, env, tmp_path).stdout.split()
-    want = str(tmp_path / "xdg" / "bajadyn" / "numba")
+    from bajadyn.jit_cache import kernel_fingerprint
+    want = str(tmp_path / "xdg" / "bajadyn" / "numba" / kernel_fingerprint())
     assert out == [want, want]
     assert Path(want).is_dir()
+
+
+def test_cache_dir_follows_the_kernel_sources(tmp_path):
+    """numba keys a cached kernel by its own file only, but links callees of
+    other files into it: the cache directory is one per content of the
+    kernel files (a changed callee file must not leave its callers' stale
+    code in use), and ignores files without kernels."""
+    from bajadyn.jit_cache import kernel_fingerprint
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "a.py").write_text("from numba import njit\n@njit\ndef f(x):\n    return x\n")
+    (pkg / "sub" / "b.py").write_text("from numba import njit\n@njit\ndef g(x):\n    return x\n")
+    (pkg / "cli.py").write_text("print('no kernels')\n")
+    fp = kernel_fingerprint(pkg)
+    assert len(fp) == 12 and fp == kernel_fingerprint(pkg)
+    (pkg / "cli.py").write_text("print('still no kernels')\n")
+    assert kernel_fingerprint(pkg) == fp
+    (pkg / "sub" / "b.py").write_text("from numba import njit\n@njit\ndef g(x):\n    return 2 * x\n")
+    assert kernel_fingerprint(pkg) != fp
 
 
 def test_user_setting_wins(tmp_path):
