@@ -15,7 +15,11 @@ session 8, by the code then on main, after seated.dat's vehicle mount lost
 the roll hoop's two shoulder-belt anchor GRIDs, a change of the deck; the
 sub-cycled seated case again in session 9, after sub-cycled runs low-pass the
 vehicle's velocity for the occupant, a change of the sub-cycled scheme that
-moved its kinetic and internal energies by 1.5e-3 and 1.9e-3), with the null case: the
+moved its kinetic and internal energies by 1.5e-3 and 1.9e-3); every case again in
+session 10, by the code then on main, after the rigid bodies' SPC constraints are
+projected exactly (`kernels._project_rigid`) instead of by 40 Gauss-Seidel sweeps that
+did not converge on the car's rear bodies (the car cases moved by up to 5e-4 of an
+energy's scale; the enforced case, without rigid bodies, kept its numbers), with the null case: the
 same runs with the initial FE positions moved by 1e-15 m (seeded noise), whose
 differences (``noise``) are what rounding alone does to each quantity;
 ``tests/test_loop_identity.py`` recomputes the numbers with the current code

@@ -220,6 +220,41 @@ def _rigid_arrays():
         rb_cons_kind=np.array([0, 1]))
 
 
+def test_rigid_projection_with_redundant_constraints_is_exact():
+    """One body held in y at six member points (rank 3: v_y, omega_x,
+    omega_z), in z at one of them and about x: the mass-metric projection
+    is singular and coupled.  The kernel against the twin's least-squares
+    projection to 1e-12, and every constraint satisfied to 1e-12 of the
+    velocity (the 40 Gauss-Seidel sweeps used before left 3-15 % of a
+    random start on such sets)."""
+    from types import SimpleNamespace
+    n = 6
+    r0 = RNG.normal(scale=0.3, size=(n, 3))
+    r0 -= r0.mean(0)
+    i0 = np.array([[0.4, 0.02, 0.01], [0.02, 0.9, 0.03], [0.01, 0.03, 1.1]])
+    sa = SimpleNamespace(
+        rb_ptr=np.array([0, n]), rb_node=np.arange(n), rb_r0=r0,
+        rb_tie=np.ones(n, np.uint8), rb_mass=np.array([20.0]), rb_i0=i0[None],
+        rb_cons_ptr=np.array([0, n + 2]), rb_cons_r0=np.r_[r0, r0[[2, 2]]],
+        rb_cons_dir=np.r_[np.tile([0.0, 1.0, 0.0], (n, 1)), [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]],
+        rb_cons_kind=np.r_[np.zeros(n + 1, np.int64), [1]])
+    rb_x = np.zeros((1, 3))
+    rb_v, rb_w = RNG.normal(size=(1, 3)), RNG.normal(size=(1, 3))
+    rb_rot = _rots(1)
+    v, w = np.zeros((n, 3)), np.zeros((n, 3))
+    fe, me, fi, mi = (RNG.normal(size=(n, 3)) for _ in range(4))
+    args = (fe, me, fi, mi, np.array([0.0, 0.0, -9.81]), 0.0)
+    rvk, rwk, vk, wk = rb_v.copy(), rb_w.copy(), v.copy(), w.copy()
+    K.rigid_velocity_update(1e-4, 1e-4, sa.rb_ptr, sa.rb_node, sa.rb_r0, sa.rb_tie, sa.rb_mass, sa.rb_i0,
+                            sa.rb_cons_ptr, sa.rb_cons_r0, sa.rb_cons_dir, sa.rb_cons_kind, rb_x, rvk,
+                            rwk, rb_rot, vk, wk, *args, np.zeros(8))
+    rvt, rwt, vt, wt = T.rigid_velocity_update(1e-4, 1e-4, sa, rb_v, rb_w, rb_rot, v, w, *args)
+    np.testing.assert_allclose(rvk, rvt, atol=1e-12)
+    np.testing.assert_allclose(rwk, rwt, atol=1e-12)
+    scale = np.abs(np.r_[rb_v.ravel(), rb_w.ravel()]).max()
+    assert np.abs(vk[:, 1]).max() < 1e-12 * scale and abs(vk[2, 2]) < 1e-12 * scale
+    assert abs(rwk[0, 0]) < 1e-12 * scale
+
 def test_rigid_twin():
     sa = _rigid_arrays()
     n = 5

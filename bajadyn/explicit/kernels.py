@@ -570,7 +570,7 @@ def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mas
     full inertia tensor I = R I0 R^T and the gyroscopic term
     (omega' = I^-1 (M - omega x I omega), omega x I omega at t^n), project onto the body's SPC
     constraints (velocity of a member point along a fixed direction = 0,
-    mass-metric projection, 40 Gauss-Seidel sweeps), then set the member
+    exact mass-metric projection, `_project_rigid`), then set the member
     velocities v_i = v_c + omega x (R r0_i) (and omega_i for members tied in
     rotation).  Energies as in `velocity_update`."""
     dta = 0.5 * (dt_old + dt_new)
@@ -586,6 +586,14 @@ def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mas
     ri = np.empty((3, 3))
     ii = np.empty((3, 3))
     inv = np.empty((3, 3))
+    ncmax = 0
+    for b in range(rb_mass.shape[0]):
+        ncmax = max(ncmax, rb_cons_ptr[b + 1] - rb_cons_ptr[b])
+    u6 = np.empty(6)
+    jr = np.empty((ncmax, 6))
+    mj = np.empty((ncmax, 6))
+    aa = np.empty((ncmax, ncmax))
+    lam = np.empty(ncmax)
     for b in range(rb_mass.shape[0]):
         mb = rb_mass[b]
         fx = mb * grav[0]
@@ -664,39 +672,11 @@ def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mas
         nwz = owz + dta * (inv[2, 0] * tx_ + inv[2, 1] * ty_ + inv[2, 2] * tz_)
         # constraints: d . (v_c + omega x r) = 0  <=>  d.v_c + (r x d).omega = 0
         nc = rb_cons_ptr[b + 1] - rb_cons_ptr[b]
-        for sweep in range(40 if nc > 1 else (1 if nc == 1 else 0)):
-            for c in range(rb_cons_ptr[b], rb_cons_ptr[b + 1]):
-                rx = rb_rot[b, 0, 0] * rb_cons_r0[c, 0] + rb_rot[b, 0, 1] * rb_cons_r0[c, 1] + rb_rot[b, 0, 2] * rb_cons_r0[c, 2]
-                ry = rb_rot[b, 1, 0] * rb_cons_r0[c, 0] + rb_rot[b, 1, 1] * rb_cons_r0[c, 1] + rb_rot[b, 1, 2] * rb_cons_r0[c, 2]
-                rz = rb_rot[b, 2, 0] * rb_cons_r0[c, 0] + rb_rot[b, 2, 1] * rb_cons_r0[c, 1] + rb_rot[b, 2, 2] * rb_cons_r0[c, 2]
-                dx_ = rb_cons_dir[c, 0]
-                dy_ = rb_cons_dir[c, 1]
-                dz_ = rb_cons_dir[c, 2]
-                if rb_cons_kind[c] == 1:          # rotation about a fixed axis
-                    cx = dx_
-                    cy = dy_
-                    cz = dz_
-                    dx_ = 0.0
-                    dy_ = 0.0
-                    dz_ = 0.0
-                else:
-                    cx = ry * dz_ - rz * dy_
-                    cy = rz * dx_ - rx * dz_
-                    cz = rx * dy_ - ry * dx_
-                g = dx_ * nvx + dy_ * nvy + dz_ * nvz + cx * nwx + cy * nwy + cz * nwz
-                icx = inv[0, 0] * cx + inv[0, 1] * cy + inv[0, 2] * cz
-                icy = inv[1, 0] * cx + inv[1, 1] * cy + inv[1, 2] * cz
-                icz = inv[2, 0] * cx + inv[2, 1] * cy + inv[2, 2] * cz
-                den = (dx_ * dx_ + dy_ * dy_ + dz_ * dz_) / mb + cx * icx + cy * icy + cz * icz
-                if den <= 0.0:
-                    continue
-                lam = g / den
-                nvx -= lam * dx_ / mb
-                nvy -= lam * dy_ / mb
-                nvz -= lam * dz_ / mb
-                nwx -= lam * icx
-                nwy -= lam * icy
-                nwz -= lam * icz
+        if nc > 0:
+            u6[0], u6[1], u6[2], u6[3], u6[4], u6[5] = nvx, nvy, nvz, nwx, nwy, nwz
+            _project_rigid(rb_cons_ptr[b], nc, rb_rot[b], rb_cons_r0, rb_cons_dir, rb_cons_kind,
+                           mb, inv, u6, jr, mj, aa, lam)
+            nvx, nvy, nvz, nwx, nwy, nwz = u6[0], u6[1], u6[2], u6[3], u6[4], u6[5]
         if not (math.isfinite(nvx) and math.isfinite(nvy) and math.isfinite(nvz)
                 and math.isfinite(nwx) and math.isfinite(nwy) and math.isfinite(nwz)):
             if bad < 0:
@@ -770,6 +750,93 @@ def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mas
     en[5] += pe
     en[6] += pd
     return bad
+
+
+@njit(**JIT_HOT)
+def _project_rigid(c0, nc, rot, cons_r0, cons_dir, cons_kind, mb, inv, u, jr, mj, aa, lam):
+    """u (6,) = (v_c, omega) projected onto J u = 0 in the mass metric:
+    u -= M^-1 J^T lam, (J M^-1 J^T) lam = J u, J's rows the body's ``nc``
+    constraints from ``c0`` (kind 0: d . (v_c + omega x r) = 0; kind 1:
+    d . omega = 0).  Solved by a Cholesky factorisation that skips the
+    pivots of redundant rows (several points of a body held in one
+    direction: J M^-1 J^T is singular; its rows are combinations of the
+    others', so their multiplier is 0).  40 Gauss-Seidel sweeps, used
+    before, did not converge on such sets (3-15 % of a random start left on
+    the thesis sled's rear bodies).  jr, mj (>= nc, 6), aa (>= nc, >= nc),
+    lam (>= nc): scratch."""
+    for k in range(nc):
+        c = c0 + k
+        dx, dy, dz = cons_dir[c, 0], cons_dir[c, 1], cons_dir[c, 2]
+        if cons_kind[c] == 1:          # rotation about a fixed axis
+            jr[k, 0] = 0.0
+            jr[k, 1] = 0.0
+            jr[k, 2] = 0.0
+            cx, cy, cz = dx, dy, dz
+        else:
+            rx = rot[0, 0] * cons_r0[c, 0] + rot[0, 1] * cons_r0[c, 1] + rot[0, 2] * cons_r0[c, 2]
+            ry = rot[1, 0] * cons_r0[c, 0] + rot[1, 1] * cons_r0[c, 1] + rot[1, 2] * cons_r0[c, 2]
+            rz = rot[2, 0] * cons_r0[c, 0] + rot[2, 1] * cons_r0[c, 1] + rot[2, 2] * cons_r0[c, 2]
+            jr[k, 0] = dx
+            jr[k, 1] = dy
+            jr[k, 2] = dz
+            cx = ry * dz - rz * dy
+            cy = rz * dx - rx * dz
+            cz = rx * dy - ry * dx
+        jr[k, 3] = cx
+        jr[k, 4] = cy
+        jr[k, 5] = cz
+        mj[k, 0] = jr[k, 0] / mb
+        mj[k, 1] = jr[k, 1] / mb
+        mj[k, 2] = jr[k, 2] / mb
+        mj[k, 3] = inv[0, 0] * cx + inv[0, 1] * cy + inv[0, 2] * cz
+        mj[k, 4] = inv[1, 0] * cx + inv[1, 1] * cy + inv[1, 2] * cz
+        mj[k, 5] = inv[2, 0] * cx + inv[2, 1] * cy + inv[2, 2] * cz
+    dmax = 0.0
+    for k in range(nc):
+        for m in range(k + 1):
+            s = 0.0
+            for d in range(6):
+                s += jr[k, d] * mj[m, d]
+            aa[k, m] = s
+        dmax = max(dmax, aa[k, k])
+    tol = 1e-10 * dmax
+    # lower Cholesky factor in place; a skipped pivot leaves its column zero
+    for k in range(nc):
+        s = aa[k, k]
+        for j in range(k):
+            s -= aa[k, j] * aa[k, j]
+        if s <= tol:
+            for i in range(k, nc):
+                aa[i, k] = 0.0
+            continue
+        piv = math.sqrt(s)
+        aa[k, k] = piv
+        for i in range(k + 1, nc):
+            t = aa[i, k]
+            for j in range(k):
+                t -= aa[i, j] * aa[k, j]
+            aa[i, k] = t / piv
+    for k in range(nc):              # forward: L y = J u
+        if aa[k, k] == 0.0:
+            lam[k] = 0.0
+            continue
+        t = 0.0
+        for d in range(6):
+            t += jr[k, d] * u[d]
+        for j in range(k):
+            t -= aa[k, j] * lam[j]
+        lam[k] = t / aa[k, k]
+    for k in range(nc - 1, -1, -1):  # backward: L^T lam = y
+        if aa[k, k] == 0.0:
+            lam[k] = 0.0
+            continue
+        t = lam[k]
+        for i in range(k + 1, nc):
+            t -= aa[i, k] * lam[i]
+        lam[k] = t / aa[k, k]
+    for k in range(nc):
+        for d in range(6):
+            u[d] -= lam[k] * mj[k, d]
 
 
 @njit(**JIT)
