@@ -23,7 +23,8 @@ import numpy as np
 from numba import njit
 
 from ..errors import ModelError
-from ..explicit.kernels import JIT
+from ..explicit.kernels import JIT, inv3
+from ..occupant.rotations import mm3
 
 
 def _card_of(model, name, key, value):
@@ -61,27 +62,6 @@ def _inertia_like(q):
 
 
 @njit(**JIT)
-def _inv3(a, out):
-    """out = a^-1 (3 x 3) by cofactors; returns det a.  Loops, not
-    np.linalg: a LAPACK call costs ~15 us with the caches cold, as they are
-    after the structure's step."""
-    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
-    out[0, 0] = c00 / det
-    out[1, 0] = c01 / det
-    out[2, 0] = c02 / det
-    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) / det
-    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) / det
-    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) / det
-    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) / det
-    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) / det
-    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
-    return det
-
-
-@njit(**JIT)
 def _inv_inertia_like(q):
     """J^-1 for J = sum (|q_i|^2 I - q_i q_i^T) (3 x 3, symmetric)."""
     j = np.zeros((3, 3))
@@ -92,7 +72,7 @@ def _inv_inertia_like(q):
             for b in range(3):
                 j[a, b] -= q[i, a] * q[i, b]
     out = np.empty((3, 3))
-    _inv3(j, out)
+    inv3(j, out)
     return out
 
 
@@ -103,16 +83,6 @@ def _mat_vec(a, x):
     for i in range(3):
         y[i] = a[i, 0] * x[0] + a[i, 1] * x[1] + a[i, 2] * x[2]
     return y
-
-
-@njit(**JIT)
-def _mat_mat(a, b):
-    """a (3, 3) @ b (3, 3) by loops (no BLAS call)."""
-    c = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            c[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
-    return c
 
 
 @njit(**JIT)
@@ -142,7 +112,7 @@ def _kabsch(h):
     xi = np.empty((3, 3))
     change = np.inf
     for it in range(50):
-        det = _inv3(x, xi)
+        det = inv3(x, xi)
         if not det > 0.0:
             return _kabsch_svd(h)
         # determinant scaling while far from orthogonal (speeds the first steps)
@@ -198,7 +168,7 @@ def _fit(x, v, idx, p0, o_rel, rot0):
     vo[0] = vc[0] + (w[1] * oc2 - w[2] * oc1)
     vo[1] = vc[1] + (w[2] * oc0 - w[0] * oc2)
     vo[2] = vc[2] + (w[0] * oc1 - w[1] * oc0)
-    return c, r, o, q, vc, w, vo, _mat_mat(r, rot0)
+    return c, r, o, q, vc, w, vo, mm3(r, rot0)
 
 
 @njit(**JIT)

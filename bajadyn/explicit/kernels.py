@@ -633,7 +633,7 @@ def rigid_velocity_update(dt_old, dt_new, rb_ptr, rb_node, rb_r0, rb_tie, rb_mas
                 for r in range(3):
                     s += ri[p, r] * rb_rot[b, q, r]
                 ii[p, q] = s
-        _inv3(ii, inv)
+        inv3(ii, inv)
         ovx = rb_v[b, 0]
         ovy = rb_v[b, 1]
         ovz = rb_v[b, 2]
@@ -840,7 +840,9 @@ def _project_rigid(c0, nc, rot, cons_r0, cons_dir, cons_kind, mb, inv, u, jr, mj
 
 
 @njit(**JIT)
-def _inv3(a, out):
+def inv3(a, out):
+    """out = a^-1 (3 x 3) by cofactors; returns det a (loops, not np.linalg:
+    a LAPACK call costs ~15 us with the caches cold)."""
     c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
     c01 = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
     c02 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
@@ -854,6 +856,7 @@ def _inv3(a, out):
     out[2, 0] = (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]) / det
     out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) / det
     out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / det
+    return det
 
 
 @njit(**JIT)
