@@ -12,7 +12,10 @@ other files into the caller's entry: after a change of ``mount.py`` the cached
 ``exchange.vehicle_kinematics`` kept running the old mount fit (found in
 session 10).  The directory is therefore one per content of the package's
 kernel sources (`kernel_fingerprint`): any change of a kernel file compiles
-everything once more, and nothing stale is ever loaded.
+everything once more, and no stale callee is loaded from that folder.  Not
+covered: a ``NUMBA_CACHE_DIR`` the user sets (clear it after an upgrade) and
+numba's own ``__pycache__`` fallback when the user cache cannot be written;
+folders of earlier sources are not pruned.
 
 :func:`announce_compile` prints one line on stderr before a run's first
 kernel call when those kernels are not in the cache yet, so a first run does

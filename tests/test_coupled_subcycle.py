@@ -56,9 +56,10 @@ def test_subcycled_mount_coupling_does_not_pump_the_frame():
 def test_block_start_scheme_keeps_the_occupant_clock_on_the_output_frames():
     """Coupled demo, ratio 3, output frames that do not fall on block
     boundaries (1.7 ms with the demo's variable step): at every frame the
-    occupant's clock equals the structure's time (blocks end at the frames),
-    the scheme is the block-start one (no FE contacts), and ratio 3 stays
-    within a few per cent of lockstep's occupant kinetic energy."""
+    occupant's clock is the structure's time plus the block just begun
+    (blocks end at the frames; never behind), the scheme is the block-start
+    one (no FE contacts), and ratio 3 stays within a few per cent of
+    lockstep's occupant kinetic energy."""
     cr, fr = _run(DEMO / "coupled.dat", DEMO / "driver.ain", 3, 0.017, 0.0017)
     assert cr._start_scheme
     assert len(fr) >= 10

@@ -327,17 +327,19 @@ class CoupledRun:
         impulse in the block's last cycle: a delayed stiffness, which pumped
         the thesis sled's frame, hourglass energy 1 -> 57 J in 0.6 s at
         OCCSUB 8; docs/coupled.md, session 10.)  The block has ``subcycle``
-        cycles, fewer at the occupant's step cap or before ``t_stop``; the
-        occupant's clock absorbs a block the time loop ends early or a step
-        that changes within one."""
+        cycles, fewer at the occupant's step cap or before ``t_stop``.  The
+        occupant keeps its own clock: a block the time loop ends early leaves
+        it ahead (the next step is shorter, or skipped while the load holds),
+        a step that grows within a block leaves it behind (the next step is
+        longer, up to the cap, the rest carried on), so no impulse is lost."""
         fst = self.fst
         nb = min(self.subcycle, max(1, int(self.occ_cap * (1.0 + 1e-12) / dt)))
         if math.isfinite(t_stop):
             nb = min(nb, max(1, math.ceil((t_stop - fst.t) / dt - 0.5)))
         self._n_blk = nb
-        if fst.cycle == 0 or self._t_occ < fst.t - 1e-3 * dt:
+        if fst.cycle == 0:
             self._t_occ = fst.t
-        h = fst.t + nb * dt - self._t_occ
+        h = min(fst.t + nb * dt - self._t_occ, self.occ_cap)
         if h <= 0.25 * dt:          # ahead already (a block ended early): the load holds
             return
         self._occupant_step(h, 0.0, dt)
@@ -633,7 +635,8 @@ class CoupledRun:
                 self.settle_damping = alpha
                 dt, _, _, _ = stable_dt(self.sa_step, fst, ctl)
                 dt = min(dt, max_step)
-                self.cycle(dt, end_block=stage == 2 and fst.t + dt >= t_stage + window)
+                self.cycle(dt, end_block=stage == 2 and fst.t + dt >= t_stage + window,
+                           t_stop=t_stage + window if stage == 2 else math.inf)
                 ke_occ = self.occupant_kinetic()
                 ke = self.structure_kinetic() + ke_occ
                 if self.fe is not None and len(self.fe.pen):
