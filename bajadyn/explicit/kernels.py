@@ -41,16 +41,21 @@ def rot_log(r):
 
 @njit(**JIT)
 def rot_update(r, px, py, pz):
-    """r <- exp([p]x) r in place (Rodrigues), p = rotation increment [rad]."""
-    th = math.sqrt(px * px + py * py + pz * pz)
-    if th < 1e-300:
+    """r <- exp([p]x) r in place (Rodrigues), p = rotation increment [rad].
+    A step's increment is small (omega dt ~ 1e-4 rad): below 5e-3 rad the
+    Taylor series of sin(th)/th and (1 - cos th)/th² to th⁴ (truncation
+    < 3e-18, below rounding) replace sqrt, sin and cos (a nodal update
+    late in a sled run took ~35 ns per rotating node with them)."""
+    th2 = px * px + py * py + pz * pz
+    if th2 == 0.0:
         return
-    if th < 1e-6:
-        s = 1.0 - th * th / 6.0
-        c1 = 0.5 - th * th / 24.0
+    if th2 < 2.5e-5:
+        s = 1.0 - th2 / 6.0 * (1.0 - th2 / 20.0)
+        c1 = 0.5 - th2 / 24.0 * (1.0 - th2 / 30.0)
     else:
+        th = math.sqrt(th2)
         s = math.sin(th) / th
-        c1 = (1.0 - math.cos(th)) / (th * th)
+        c1 = (1.0 - math.cos(th)) / th2
     # E = I + s [p]x + c1 [p]x^2
     e00 = 1.0 - c1 * (py * py + pz * pz)
     e11 = 1.0 - c1 * (px * px + pz * pz)
