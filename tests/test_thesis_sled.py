@@ -103,7 +103,9 @@ def test_bounds_are_the_thesis_bounds():
     for path in CASES:
         ranges = {pk.name: pk.value_range for pk in load_manifest(path).peaks if pk.value_range}
         assert ranges["head-under-10g"] == (0.0, 10.0)
-        assert ranges["frame-z-within-1.5g"] == (0.0, 1.5)
+        # a signed channel: "within +-1.5 g" (a [0, 1.5] range counted a -2.2 g extreme
+        # by its distance to 0, unscaled: 221 %, and +2.2 g as 47 %)
+        assert ranges["frame-z-within-1.5g"] == (-1.5, 1.5)
 
 
 def _coupled_like_results(path, lap_n, shoulder_n, head_g):
