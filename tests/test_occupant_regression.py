@@ -35,7 +35,11 @@ RTOL = 1e-12
 # (session 6: the mount fit, the occupant's load and work sums in compiled code, other
 # summation orders): its numbers moved by round-off, 1.3e-11 to 5e-11 relative after
 # the 330 cycles (plane contact forces, accelerations); issue 16's bound for that change
-# is 1e-9.  The occupant-only ATB runs did not change: they keep 1e-12.
+# is 1e-9.  The occupant-only ATB runs did not change: they keep 1e-12.  The coupled
+# numbers were stored again in session 10 (by the code then on main, printed with this
+# file's __main__), after the car's rigid-body constraints became an exact projection
+# instead of 40 unconverged Gauss-Seidel sweeps: a change of the physics, which moved
+# them by up to 3e-6 relative.
 RTOL_COUPLED = 1e-9
 
 COUPLED_END = 1e-3        # s: ~330 coupled cycles (seat planes and segment contacts loaded)
@@ -111,18 +115,18 @@ REFERENCE = {'atb_euler': {'body_acc': [197.62392538685376, -84.01005108701064, 
              'qvel': [0.833768463216186, 1.072417705517557, 40],
              'sc_force': [0.0, 0.0, 18],
              'sec_T': [1.481555861236012e-11, -1.4667291859180624e-11, 27]},
- 'coupled': {'occupant/acceleration': [32.82300504680247, -2.040034946274412, 45],
-             'occupant/angular_acceleration': [41.951296729755235, 9.08671241059304, 45],
-             'occupant/angular_velocity': [0.06748568350776664, 0.019738613379462554, 45],
-             'occupant/belt/point_force': [1.3193161837536098e-06, -1.2471799640609295e-06, 66],
-             'occupant/belt/tension': [7.926077988782574e-07, 1.0627196488445576e-06, 22],
-             'occupant/contact/plane/force': [93.35115786798055, -90.68408849246383, 36],
-             'occupant/contact/segment/force': [11.514058818731383, 6.153085472122846, 6],
-             'occupant/joint/angle': [5.687917066714253, 3.3623309179255463, 42],
-             'occupant/joint/torque': [0.05132184702805134, 0.012732972439551259, 42],
-             'occupant/orientation': [3.872983346207417, 2.0109624600995892, 60],
-             'occupant/position': [2.739242432028608, -0.24360499740857217, 45],
-             'occupant/velocity': [0.031165426843225576, -0.005690372110707156, 45]}}
+ 'coupled': {'occupant/acceleration': [32.822895902563914, -2.04004600880734, 45],
+             'occupant/angular_acceleration': [41.951780310220165, 9.085502968600926, 45],
+             'occupant/angular_velocity': [0.067486091412133, 0.019738269204046456, 45],
+             'occupant/belt/point_force': [1.3193370914290567e-06, -1.2471997299267882e-06, 66],
+             'occupant/belt/tension': [7.926203596177925e-07, 1.0627364900520491e-06, 22],
+             'occupant/contact/plane/force': [93.35237219535323, -90.68433966505695, 36],
+             'occupant/contact/segment/force': [11.514101631180692, 6.153107290565996, 6],
+             'occupant/joint/angle': [5.68791703891731, 3.3623308681649164, 42],
+             'occupant/joint/torque': [0.05132225240212489, 0.012732508683345247, 42],
+             'occupant/orientation': [3.872983346207417, 2.0109624600260663, 60],
+             'occupant/position': [2.7392424320570767, -0.2436049974071593, 45],
+             'occupant/velocity': [0.031165347785252467, -0.005690370534427438, 45]}}
 
 
 def test_short_coupled_demo_run_matches_the_pre_change_numbers(tmp_path):
