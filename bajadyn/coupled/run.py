@@ -284,18 +284,17 @@ class CoupledRun:
             self._blk_h = 0.0
             if self._start_scheme:
                 self._begin_block(dt, t_stop)
+            elif self.subcycle > 1 and fe is not None:   # only the contacts move the poses
+                self._pose0 = (s.body_pos[:n].copy(), s.body_rot[:n].copy(),
+                               s.body_vel[:n].copy(), s.body_omega[:n].copy())
+        elif fe is not None:
+            self._extrapolate(fst.t - self._t_block)
         if self._start_scheme:
             self._k += 1
             if end_block or self._k >= self._n_blk:
                 self._k = 0
             self._fe_step(dt, on_velocity)
             return
-        if first:
-            if self.subcycle > 1 and fe is not None:   # only the contacts move the poses
-                self._pose0 = (s.body_pos[:n].copy(), s.body_rot[:n].copy(),
-                               s.body_vel[:n].copy(), s.body_omega[:n].copy())
-        elif fe is not None:
-            self._extrapolate(fst.t - self._t_block)
         h_before = self._blk_h
         dt_blk = h_before + dt                   # exactly dt at ratio 1
         last = (end_block or self._k + 1 >= self.subcycle
