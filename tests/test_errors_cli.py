@@ -207,3 +207,15 @@ def test_coupled_run_options_out_of_range_are_usage_errors(option, value):
 
     r = CliRunner().invoke(main, ["run", "a.dat", "b.ain", option, value])
     assert r.exit_code == 2 and f"Invalid value for '{option}'" in r.output, r.output
+
+
+def test_occupant_run_shorter_than_one_head_sample(tmp_path):
+    """A run ending before the head channel's second sample completes (no HIC: one
+    sample has no window) instead of a traceback (found in session 11: --end-time 1e-4
+    with the .ain's output interval)."""
+    import h5py
+    out = tmp_path / "short.h5"
+    res = CliRunner().invoke(main, ["run", str(DRIVER), "--end-time", "1e-4", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "complete" and "hic15" not in f.attrs

@@ -215,7 +215,8 @@ def run_occupant(ain_path, out_path=None, end_time=None, progress=None, dt=5e-5,
             w.write_static("channel/head_acceleration_time", head_t, units="s", scale=True)
             w.write_static("channel/head_acceleration_g", head_g, units="g",
                            dims=("channel/head_acceleration_time",))
-            for name, win in (("hic15", 0.015), ("hic36", 0.036)):
+            # a run shorter than one sample interval has no HIC (t = 0 only)
+            for name, win in (("hic15", 0.015), ("hic36", 0.036)) if head_t.size >= 2 else ():
                 res = hic(head_t, head_g, window=win)
                 w.set_attr(name, float(res.value))
                 w.set_attr(name + "_window_s", [float(res.t1), float(res.t2)])

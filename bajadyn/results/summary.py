@@ -128,7 +128,7 @@ def summary_dict(path):
                 / STANDARD_GRAVITY
             ok = np.isfinite(a_g)
             dt = float(np.median(np.diff(t)))
-            for name, win in (("hic15", 0.015), ("hic36", 0.036)):
+            for name, win in (("hic15", 0.015), ("hic36", 0.036)) if ok.sum() >= 2 else ():
                 res = hic(t[ok], a_g[ok], window=win)
                 hics[name] = (float(res.value), [float(res.t1), float(res.t2)],
                               f"output frames every {dt * 1e3:.3g} ms")
