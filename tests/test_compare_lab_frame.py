@@ -94,3 +94,21 @@ def test_null_case_cli_issue_records(frame, tmp_path):
     assert any("CFC 60" in w for w in ident["band_why"])
     assert 6 <= len(ident["modes"]) <= 9
     assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("noise", [
+    pytest.param(0.0, marks=pytest.mark.slow),
+    pytest.param(0.005, marks=pytest.mark.slow),
+    0.02,
+    pytest.param(0.05, marks=pytest.mark.slow)])
+def test_null_case_diagnose_finds_nothing(frame, tmp_path, noise):
+    """The issue's null case for diagnose: records of the model itself, every noise
+    level, all four structural effects fitted to what compare identifies; nothing
+    may be significant (none may even beat the baseline by the likelihood ratio)."""
+    from bajadyn.diagnose.command import run_diagnosis
+
+    manifest = _lab_set(frame, tmp_path, noise, seed=1)
+    d = run_diagnosis(str(frame[0]), str(manifest))
+    assert d.baseline_error <= 0.02
+    assert d.winner is None and not any(e.significant for e in d.entries), \
+        [(e.name, e.values, e.chi2, e.better, e.adequate) for e in d.entries]

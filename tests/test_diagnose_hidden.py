@@ -185,21 +185,15 @@ def test_calculix_density_lab_records(tmp_path):
     first (factor 1.10: the density less ccx's stiffness excess), significant and
     adequate, tied with modulus-scale (frequencies see only E/rho; not fitted here to
     keep the test short), support-stiffness not significant; error 0.049 -> 0.002.
-    Also: diagnose's pairing of the baseline is compare's, mode for mode."""
+    Also: the baseline error diagnose reports is compare's (its fit pairs by
+    `likelihood_pairing`, the errors are compare's)."""
     import _ccxlab
     from bajadyn.compare.run import compare_model
-    from bajadyn.diagnose.evaluate import evaluate_modes, solve
-    from bajadyn.diagnose.target import target_from_identification
-    from bajadyn.measure.manifest import load_manifest
     f, phi = _ccxlab.read_stored("density")
     base, manifest = _lab_records(tmp_path, f, phi)
     result = compare_model(str(base), str(manifest))
-    target = target_from_identification(result, load_manifest(manifest))
-    model = build_model(str(base))
-    ev = evaluate_modes(model, solve(model, target), target)
-    np.testing.assert_allclose(ev.paired_f, [m.f_model for m in result.modes], rtol=1e-9)
-    assert ev.error == pytest.approx(result.error, rel=1e-9)
     d = run_diagnosis(str(base), str(manifest), effects=["density-scale", "support-stiffness"])
+    assert d.baseline_error == pytest.approx(result.error, rel=1e-9)
     top = d.entries[0]
     assert top.name == "density-scale" and top.significant, [(e.name, e.chi2) for e in d.entries]
     assert top.values["factor"] == pytest.approx(1.12 / 1.018, rel=0.02)
@@ -226,14 +220,12 @@ def test_stored_calculix_truth_is_current(tmp_path):
     # 0.336 -> 0.0035 after --apply 1 (-99 %); the mass is low (ccx's stiffer frame, a
     # neighbouring grid). It was a strict xfail: 0.19 kg at GRID 2010, not adequate.
     "bracket",
-    pytest.param("support", marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: support-stiffness first, kt = 4.9e5 N/m (truth 5e5), compare's error "
-        "0.672 -> 0.0077 (-98.9 %), but not adequate (chi2 57.9 over 13 dof: ccx's frame is "
-        "0.2-0.9 % stiffer than the model's, against a 0.5 % sigma), so not significant. "
-        "Cause (test_calculix_tube_cantilever): ccx's expanded B32R bricks constrain the "
-        "lateral contraction (+1.2 % with nu = 0.29); with that removed ccx's frame is "
-        "0.2-1.7 % softer (its joints), mesh independent: no ccx 2.20 element agrees with "
-        "the beam model to the 0.5 % sigma (U1 has no mass matrix in 2.20)")))])
+    # measured (session 11, the fit pairing by likelihood): support-stiffness first,
+    # kt = 5.09e5 N/m, kr = 1 N m/rad (truth 5e5 and free rotations), chi2 12.8 over 15,
+    # adequate and significant; compare's error 0.678 -> 0.031 (-95 %: compare still pairs
+    # the 94.2 Hz mode, seen in two channels, with a 133 Hz model mode). It was a strict
+    # xfail: with compare's pairing inside the fit, kt 3.9e5, chi2 1585, not adequate.
+    "support"])
 def test_calculix_hidden_lab_records(tmp_path, case):
     """All four effects on records of a fresh ccx truth: the right effect first and
     significant, a bracket within 0.3 m, the error falls >= 80 % after --apply 1."""
@@ -249,6 +241,8 @@ def test_calculix_hidden_lab_records(tmp_path, case):
         dist = np.linalg.norm(model.node_xyz[model.node_index(int(top.location))]
                               - model.node_xyz[model.node_index(1305)])
         assert dist <= 0.3
+    else:
+        assert top.values["kt"] == pytest.approx(5e5, rel=0.1)    # truth 5e5 N/m
     assert _applied_error(d, base, manifest, tmp_path) <= 0.2 * d.baseline_error
 
 

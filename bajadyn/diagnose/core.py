@@ -11,11 +11,20 @@ of `Effect` (default: every structural effect that applies).  Steps:
 2. for global effects, one fit task per starting point (the effect's
    start and its ``extra_starts``); for ``added-mass``, the fixed-shape
    screen over every free GRID (`fit.screen_added_mass`), fits at the
-   `N_CANDIDATES` best positions spread `SPACING` apart, then a second
-   round at the best position's neighbours within `SPACING` -- all on the
+   `N_CANDIDATES` best positions spread `SPACING` apart (and the mirror
+   images of the `N_MIRRORED` best on a near-symmetric frame), then a second
+   round at the neighbours within `SPACING` (the `N_NEIGHBOURS` best-screened
+   and the `N_NEIGHBOURS` nearest) of the best position of each of the
+   `N_EXACT` best regions (positions `SPACING` apart) -- all on the
    reanalysis (`fit` docstring);
-3. exact solutions: the best start of each effect and the `N_EXACT` best
-   locations are polished with exact solves (`fit.polish`);
+3. exact solutions: the best start of each effect and, for a located
+   effect, the best position of each of the `N_EXACT` best regions are
+   polished with exact solves (`fit.polish`).  Regions, not the best
+   positions overall: the mirror image of a position on a near-symmetric
+   frame fits about as well on the reanalysis, and two neighbours on one
+   side would leave the other side unpolished (session 11: a bracket at
+   GRID 1305 was reported at its mirror GRID 1405, chi2 4.8, where 1305
+   itself gives 1.75);
 4. per effect the best exact fit; `rank.judge` for significance (better
    than the baseline and adequate), order, ties;
 5. a sentence per effect saying what the fit changed and why it is (not)
@@ -33,12 +42,14 @@ import numpy as np
 from .effects.added_mass import AddedMass
 from .evaluate import evaluate_modes, n_model_modes, solve
 from .executors import SerialExecutor
-from .fit import FitTask, load_subject, pick_candidates, run_fit_task, screen_added_mass
+from .fit import (FitTask, load_subject, mirror_images, pick_candidates, run_fit_task,
+                  screen_added_mass)
 from .rank import ALPHA, Ranked, critical, judge
 
 log = logging.getLogger(__name__)
 
 N_CANDIDATES = 12
+N_MIRRORED = N_CANDIDATES
 N_NEIGHBOURS = 6
 N_EXACT = 2
 SPACING = 0.25  # m
@@ -118,6 +129,9 @@ def _tasks_for(effect, subject, source, target, baseline, result):
         upper = effect.bounds(subject)[1]["mass"]
         score, mass = screen_added_mass(subject.model, result, baseline, target, grids, upper)
         picks = pick_candidates(subject.model, grids, score, N_CANDIDATES, SPACING)
+        # the mirror images of the best few: the screen's shapes rank a position and
+        # its image apart, frequencies hardly do (`fit.mirror_images`)
+        picks = picks + mirror_images(subject.model, grids, picks, N_MIRRORED)
         tasks = [FitTask(source, effect, target, {"mass": max(float(mass[i]), 0.02 * upper)},
                          int(grids[i]), n_modes, label="screen") for i in picks]
         return tasks, len(grids), (np.asarray(grids), score, mass)
@@ -159,6 +173,23 @@ class _Progress:
     def close(self):
         if self.bar is not None:
             self.bar.close()
+
+
+def _region_leads(model, outcomes, n):
+    """The best-chi2 outcome of each of the ``n`` best regions: outcomes sorted by
+    chi2, each kept only if its location is `SPACING` or more from every one kept
+    (finite chi2 only)."""
+    leads = []
+    for o in sorted(outcomes, key=lambda o: o.chi2):
+        if not np.isfinite(o.chi2) or o.location is None:
+            continue
+        here = model.node_xyz[model.node_index(int(o.location))]
+        if all(np.linalg.norm(here - model.node_xyz[model.node_index(int(k.location))]) >= SPACING
+               for k in leads):
+            leads.append(o)
+        if len(leads) >= n:
+            break
+    return leads
 
 
 def _run(executor, tasks, progress, stage):
@@ -218,18 +249,22 @@ def _diagnose_modal(source, target, effects, executor, alpha, progress):
         if scr is None or not outcomes[effect.name]:
             continue
         grids, score, mass = scr
-        best = min(outcomes[effect.name], key=lambda o: o.chi2)
-        if not np.isfinite(best.chi2):
-            continue
         done = {o.location for o in outcomes[effect.name]}
         xyz = model.node_xyz[model.node_index(grids)]
-        here = model.node_xyz[model.node_index(int(best.location))]
-        near = np.nonzero(np.linalg.norm(xyz - here, axis=1) < SPACING)[0]
-        near = [i for i in near[np.argsort(score[near])] if int(grids[i]) not in done][:N_NEIGHBOURS]
         upper = effect.bounds(subject)[1]["mass"]
-        tasks += [FitTask(source, effect, target,
-                          {"mass": max(float(best.values["mass"]), 0.02 * upper)},
-                          int(grids[i]), n_model_modes(target), label="neighbour") for i in near]
+        for lead in _region_leads(model, outcomes[effect.name], N_EXACT):
+            here = model.node_xyz[model.node_index(int(lead.location))]
+            dist = np.linalg.norm(xyz - here, axis=1)
+            near = np.nonzero(dist < SPACING)[0]
+            # the best-screened and the nearest: the screen can rank a whole side low
+            by_score = [i for i in near[np.argsort(score[near])] if int(grids[i]) not in done]
+            by_dist = [i for i in near[np.argsort(dist[near])] if int(grids[i]) not in done]
+            near = list(dict.fromkeys(by_score[:N_NEIGHBOURS] + by_dist[:N_NEIGHBOURS]))
+            done.update(int(grids[i]) for i in near)
+            tasks += [FitTask(source, effect, target,
+                              {"mass": max(float(lead.values["mass"]), 0.02 * upper)},
+                              int(grids[i]), n_model_modes(target), label="neighbour")
+                      for i in near]
     for o in _run(executor, tasks, progress, "neighbours"):
         outcomes[o.effect].append(o)
     lap("reanalysis fits (incl. bases)")
@@ -237,15 +272,11 @@ def _diagnose_modal(source, target, effects, executor, alpha, progress):
     tasks = []
     by_name = {e.name: e for e in effects}
     for name, outs in outcomes.items():
-        fine = sorted((o for o in outs if o.ok and not o.exact), key=lambda o: o.chi2)
-        keep, seen = [], set()
-        for o in fine:
-            if o.location in seen:
-                continue
-            seen.add(o.location)
-            keep.append(o)
-            if len(keep) >= (N_EXACT if n_loc[name] > 1 else 1):
-                break
+        fine = [o for o in outs if o.ok and not o.exact]
+        if n_loc[name] > 1:
+            keep = _region_leads(model, fine, N_EXACT)
+        else:
+            keep = sorted(fine, key=lambda o: o.chi2)[:1]
         tasks += [FitTask(source, by_name[name], target, o.values, o.location,
                           n_model_modes(target), label=o.label, stage="exact") for o in keep]
     approximate = {name: [o for o in outs if not o.exact] for name, outs in outcomes.items()}

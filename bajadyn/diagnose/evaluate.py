@@ -13,11 +13,17 @@ pairs them with the measured modes exactly as compare does
   (100 %, as in the error);
 * with measured vectors, one residual per measured component
   (`ModalTarget` docstring); on the ``"identified"`` basis the fitted
-  amplitudes pair modes exactly as compare does
-  (`bajadyn.compare.modes.pair_identified`) and add no residual.
+  amplitudes only pair modes (`likelihood_pairing`) and add no residual.
 
 The pairing is recomputed at every evaluation, so modes re-pair as the
-parameters change.
+parameters change.  On the ``"identified"`` basis it is not compare's
+pairing but the assignment of most likelihood (`likelihood_pairing`):
+compare's gate (whitened MAC >= 0.6) and its weak frequency term let a mode
+seen in two channels jump between a partner 1 % away and one 40 % away as a
+parameter moved by 5 %, which made chi2 jump by thousands and stopped the
+fits in false minima (the CalculiX support case: kt 3.9e5 N/m, chi2 1585,
+instead of 5.1e5 and 12.8).  The reported errors stay compare's
+(`bajadyn.diagnose.command.with_compare_errors`).
 """
 from dataclasses import dataclass
 
@@ -118,6 +124,68 @@ def pair_by_frequency(f_test, f_model, ratio_window=(0.5, 2.0)):
                        similarity_matrix=np.ones((n_test, len(f_model))))
 
 
+def frequency_residuals(target, f_model):
+    """(n_test, n_model): ``(f_model - f_test) / sigma_f`` for every pair (the
+    distance to a measured range outside it, 0 inside)."""
+    f_model = np.asarray(f_model, float)[None, :]
+    lo, hi = target.f_range[:, 0:1], target.f_range[:, 1:2]
+    d = np.where(np.isnan(lo), f_model - target.f_test[:, None],
+                 np.where(f_model < lo, f_model - lo, np.where(f_model > hi, f_model - hi, 0.0)))
+    return d / target.sigma_f[:, None]
+
+
+def amplitude_information(amplitude, weights):
+    """(n_test,): ``sum_c (x_c / sigma_c)^2`` of each measured mode's amplitudes
+    (nan = not read): the chi2 a whitened amplitude vector has to lose, so that
+    ``info (1 - MAC_w)`` is its residual after the best scale of a model vector."""
+    x = np.nan_to_num(np.asarray(amplitude, float)) * np.asarray(weights, float)
+    return (x ** 2).sum(axis=0)
+
+
+def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0.5, 2.0)):
+    """The pairing of a fit on identified modes: the one-to-one assignment of
+    least ``sum r_f^2 + info (1 - MAC_w)`` over the pairs plus ``(UNPAIRED_ERROR
+    f / sigma_f)^2`` per unpaired measured mode.
+
+    ``r_f`` is the pair's frequency residual (`frequency_residuals`) and
+    ``info (1 - MAC_w)`` the chi2 of the measured amplitudes left after the
+    best-scaled model amplitudes (``MAC_w`` compare's whitened similarity,
+    `bajadyn.compare.modes.pair_identified`; `amplitude_information`): the
+    negative log-likelihood of both readings of the mode, with the pairing as
+    the unknown.  Unlike compare's rule (a hard gate at MAC 0.6, then
+    ``1 - MAC + 0.5 |ln ratio|``) the cost is continuous in the model, so
+    chi2 does not jump when a weakly seen mode's MAC crosses a gate, and a
+    frequency 40 % off is not bought with a MAC 0.15 higher on two channels.
+    Model/test ratios outside ``ratio_window`` are not paired (as compare).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    from ..compare.modes import ModePairing
+    f_model = np.asarray(f_model, float)
+    n_test, n_model = target.n_test, len(f_model)
+    ratio = np.log(f_model[None, :] / target.f_test[:, None])
+    allowed = (ratio >= np.log(ratio_window[0])) & (ratio <= np.log(ratio_window[1]))
+    cost = frequency_residuals(target, f_model) ** 2 \
+        + np.asarray(information, float)[:, None] * (1.0 - np.asarray(similarity, float))
+    forbidden = 1e300
+    cost = np.where(allowed, cost, forbidden)
+    dummy = np.full((n_test, n_test), forbidden)
+    np.fill_diagonal(dummy, (UNPAIRED_ERROR * target.f_test / target.sigma_f) ** 2)
+    rows, cols = linear_sum_assignment(np.hstack([cost, dummy]))
+    keep = cols < n_model
+    keep[keep] = allowed[rows[keep], cols[keep]]
+    ti, mi = rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+    order = np.argsort(ti)
+    ti, mi = ti[order], mi[order]
+    sim = np.asarray(similarity, float)
+    free_t, free_m = np.ones(n_test, bool), np.ones(n_model, bool)
+    free_t[ti], free_m[mi] = False, False
+    return ModePairing(test_index=ti, model_index=mi, similarity=sim[ti, mi], basis="amplitude",
+                       unpaired_test=np.flatnonzero(free_t).astype(np.int64),
+                       unpaired_model=np.flatnonzero(free_m).astype(np.int64),
+                       similarity_matrix=sim)
+
+
 def evaluate_modes(model, result, target):
     """`Evaluation` of already solved modes."""
     return evaluate_vectors(result.freq_hz, model_vectors(model, result, target), target)
@@ -137,9 +205,11 @@ def evaluate_vectors(freq_hz, vecs, target):
         pairing = pair_by_frequency(target.f_test, f_model)
     elif target.basis == "identified":
         rd = target.reading
-        pairing = pair_identified(target.f_test, target.vectors, rd.seen, rd.noise_floor, f_model,
-                                  vecs, rd.unit_peak(f_model), rd.snr_min, rd.need,
-                                  amplitude_sigma=rd.amplitude_sigma).pairing
+        ip = pair_identified(target.f_test, target.vectors, rd.seen, rd.noise_floor, f_model,
+                             vecs, rd.unit_peak(f_model), rd.snr_min, rd.need,
+                             amplitude_sigma=rd.amplitude_sigma)
+        pairing = likelihood_pairing(target, f_model, ip.pairing.similarity_matrix,
+                                     amplitude_information(target.vectors, ip.weights))
     else:
         pairing = pair_modes(target.f_test, f_model, target.vectors, vecs, basis=target.basis)
     if pairing is not None:

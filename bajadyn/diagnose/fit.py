@@ -450,6 +450,38 @@ def screen_added_mass(model, result, baseline, target, grids, mass_upper, n_mass
     return chi[np.arange(len(grids)), k] + chi_rest, masses[k]
 
 
+def mirror_images(model, grids, picks, n_first, tolerance=0.005, min_share=0.8):
+    """Indices into ``grids`` of the mirror images of the first ``n_first`` of
+    the picked GRIDs ``picks`` (indices into ``grids``).
+
+    A frame is often nearly symmetric about a plane through the middle of its
+    bounding box, normal to x, y or z: a plane counts when at least
+    ``min_share`` of ``grids`` have a GRID within ``tolerance`` [m] of their
+    reflection.  The fixed-shape screen ranks a position and its mirror image
+    apart (the baseline's shapes are not symmetric), and frequencies hardly
+    tell them apart, so both must be fitted.  Returns the images not already
+    in ``picks`` (empty for a frame with no such plane)."""
+    from scipy.spatial import cKDTree
+    grids = np.asarray(grids, np.int64)
+    xyz = model.node_xyz[model.node_index(grids)]
+    if len(xyz) < 2:
+        return []
+    tree = cKDTree(xyz)
+    middle = 0.5 * (xyz.min(axis=0) + xyz.max(axis=0))
+    out = []
+    for axis in range(3):
+        image = xyz.copy()
+        image[:, axis] = 2.0 * middle[axis] - image[:, axis]
+        dist, idx = tree.query(image)
+        if np.mean(dist <= tolerance) < min_share:
+            continue
+        for i in picks[:n_first]:
+            j = int(idx[i])
+            if dist[i] <= tolerance and j != i and j not in picks and j not in out:
+                out.append(j)
+    return out
+
+
 def pick_candidates(model, grids, score, n_pick, spacing):
     """The ``n_pick`` best-scored GRIDs at least ``spacing`` [m] apart
     (mirror-image positions count as distinct: they are far apart)."""
