@@ -224,3 +224,55 @@ def test_evaluate_dead_zone_and_unpaired(frame):
     t = make_target(np.append(f[:6], 3.0))  # a 3 Hz fixture mode the model does not have
     ev = evaluate(frame, t)
     assert math.isclose(ev.per_mode[-1], 1.0) and ev.error == pytest.approx(1.0 / 7.0, abs=1e-6)
+
+
+class ZoneEffect(ToyEffect):
+    """A user effect searched over named zones (its locations are not GRIDs)."""
+
+    name = "zone-nsm"
+    summary = "non-structural mass on the front or the rear half of the tubes"
+
+    def locations(self, subject):
+        return ["front", "rear"]
+
+    def modify(self, subject, values, location=None):
+        from dataclasses import replace
+        m = subject.model
+        nsm = np.array(m.beam_nsm, float)
+        half = len(nsm) // 2
+        nsm[slice(0, half) if location == "front" else slice(half, None)] += float(values["nsm"])
+        return subject.with_model(replace(m, beam_nsm=nsm))
+
+
+def test_user_effect_with_named_locations_is_polished_per_location(frame):
+    """The exact-polish stage treats only GRID locations (added-mass) by region; a user
+    effect's own locations (here zone names) keep the best distinct ones (found by a
+    review in session 11: a zone name went into node_index and raised)."""
+    from bajadyn.diagnose.core import diagnose_modal
+    from bajadyn.diagnose.effects import Subject
+    from bajadyn.diagnose.target import make_target
+    truth = ZoneEffect().modify(Subject(frame), {"nsm": 0.3}, "rear").model
+    f = np.asarray(solve_modes(truth, n_modes=16).freq_hz)
+    f = f[f > 1.0][:8]
+    d = diagnose_modal(frame, make_target(f, name="zones"), [ZoneEffect()], progress=False)
+    top = d.entries[0]
+    assert top.name == "zone-nsm" and top.location == "rear"
+    assert top.values["nsm"] == pytest.approx(0.3, rel=0.05)
+
+
+def test_mirror_images_of_a_symmetric_frame(frame):
+    """baja-frame is symmetric about y = 0 except for a few members: the image of a GRID at
+    +y is the GRID at -y (same x, z); a frame with no such plane gets none."""
+    from bajadyn.diagnose.fit import mirror_images
+    grids = frame.node_id[np.abs(frame.node_xyz[:, 1]) > 0.05]
+    xyz = frame.node_xyz[frame.node_index(grids)]
+    picks = [int(np.argmax(xyz[:, 1])), int(np.argmin(xyz[:, 0]))]
+    images = mirror_images(frame, grids, picks, 2)
+    assert images, "no image found"
+    for i, j in zip(picks, images):
+        np.testing.assert_allclose(xyz[j], xyz[i] * [1, -1, 1], atol=0.005)
+    rng = np.random.default_rng(0)
+    from types import SimpleNamespace
+    cloud = rng.uniform(0.0, 1.0, (50, 3))
+    fake = SimpleNamespace(node_xyz=cloud, node_index=lambda ids: np.asarray(ids) - 1)
+    assert mirror_images(fake, np.arange(1, 51), [0, 1, 2], 3) == []

@@ -63,7 +63,8 @@ def run_diagnosis(model_path, manifest_path, effects=None, workers=1, scheduler=
     base_result = None
     t0 = time.perf_counter()
     if kind == "impact" and not manifest.frequencies and manifest.channels:
-        # records only: fit the modes compare identifies in them, paired as compare pairs;
+        # records only: fit the modes compare identifies in them (paired by likelihood on
+        # compare's similarities; the errors reported are compare's);
         # one BLAS thread (the identification's small eigenproblems ran 6x slower with
         # OpenBLAS threads on a loaded 2-core machine)
         with single_threaded():

@@ -272,11 +272,16 @@ def _diagnose_modal(source, target, effects, executor, alpha, progress):
     tasks = []
     by_name = {e.name: e for e in effects}
     for name, outs in outcomes.items():
-        fine = [o for o in outs if o.ok and not o.exact]
-        if n_loc[name] > 1:
+        fine = sorted((o for o in outs if o.ok and not o.exact), key=lambda o: o.chi2)
+        if screens.get(name) is not None:      # GRID locations (added-mass): per region
             keep = _region_leads(model, fine, N_EXACT)
-        else:
-            keep = sorted(fine, key=lambda o: o.chi2)[:1]
+        else:                                   # any other location: the best distinct ones
+            keep, seen = [], set()
+            for o in fine:
+                if o.location not in seen:
+                    seen.add(o.location)
+                    keep.append(o)
+            keep = keep[:N_EXACT if n_loc[name] > 1 else 1]
         tasks += [FitTask(source, by_name[name], target, o.values, o.location,
                           n_model_modes(target), label=o.label, stage="exact") for o in keep]
     approximate = {name: [o for o in outs if not o.exact] for name, outs in outcomes.items()}

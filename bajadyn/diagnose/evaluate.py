@@ -3,9 +3,10 @@
 Contract
 --------
 `evaluate(model, target)` solves the model's modes (`bajadyn.modal`),
-pairs them with the measured modes exactly as compare does
-(`bajadyn.compare.modes.pair_modes` on the target's basis, then
-`modal_error`), and returns the residual vector of the fit:
+pairs them with the measured modes (as compare does,
+`bajadyn.compare.modes.pair_modes` on the target's basis; identified modes by
+`likelihood_pairing`, below), computes `modal_error`, and returns the residual
+vector of the fit:
 
 * one frequency residual per measured mode: ``(f_model - f_test) /
   sigma_f`` (0 inside a measured range, the distance to the range
@@ -157,6 +158,11 @@ def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0
     chi2 does not jump when a weakly seen mode's MAC crosses a gate, and a
     frequency 40 % off is not bought with a MAC 0.15 higher on two channels.
     Model/test ratios outside ``ratio_window`` are not paired (as compare).
+    Continuous as far as ``similarity`` is: `pair_identified`'s own gates (a
+    model mode predicted below half the threshold at the needed sensors gets
+    MAC 0; the strike forces re-estimated from the pairs above MAC 0.8) can
+    still move a MAC abruptly, and chi2 then by up to that mode's ``info``.
+    Non-finite similarities or informations count as no similarity.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -165,8 +171,9 @@ def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0
     n_test, n_model = target.n_test, len(f_model)
     ratio = np.log(f_model[None, :] / target.f_test[:, None])
     allowed = (ratio >= np.log(ratio_window[0])) & (ratio <= np.log(ratio_window[1]))
-    cost = frequency_residuals(target, f_model) ** 2 \
-        + np.asarray(information, float)[:, None] * (1.0 - np.asarray(similarity, float))
+    sim = np.nan_to_num(np.asarray(similarity, float), nan=0.0, posinf=0.0, neginf=0.0)
+    info = np.nan_to_num(np.asarray(information, float), nan=0.0, posinf=1e12)
+    cost = frequency_residuals(target, f_model) ** 2 + info[:, None] * (1.0 - sim)
     forbidden = 1e300
     cost = np.where(allowed, cost, forbidden)
     dummy = np.full((n_test, n_test), forbidden)
@@ -177,7 +184,6 @@ def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0
     ti, mi = rows[keep].astype(np.int64), cols[keep].astype(np.int64)
     order = np.argsort(ti)
     ti, mi = ti[order], mi[order]
-    sim = np.asarray(similarity, float)
     free_t, free_m = np.ones(n_test, bool), np.ones(n_model, bool)
     free_t[ti], free_m[mi] = False, False
     return ModePairing(test_index=ti, model_index=mi, similarity=sim[ti, mi], basis="amplitude",

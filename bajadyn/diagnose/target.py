@@ -245,10 +245,12 @@ def target_from_identification(result, manifest, frequency_floor=IDENTIFIED_FLOO
     The measured modes are the identified ones; ``sigma_f`` of each is its
     scatter across channels and model orders (``f_scatter_hz``), at least
     ``frequency_floor`` of the frequency (the scatter of a mode seen in two
-    channels rests on two numbers, and set-ups differ by more); the pairing is compare's
-    (`bajadyn.compare.modes.pair_identified` on the fitted amplitudes, basis
-    ``"identified"``), so fit, compare's error and the report judge the same
-    modes paired the same way.  Only frequency residuals enter chi2: the
+    channels rests on two numbers, and set-ups differ by more); the fit pairs by
+    likelihood on compare's similarities (`bajadyn.diagnose.evaluate.likelihood_pairing`
+    on `bajadyn.compare.modes.pair_identified`'s whitened MACs, basis
+    ``"identified"``), and the reported errors are compare's own
+    (`bajadyn.diagnose.command.with_compare_errors`; `diagnose_modal` alone reports
+    the fit's).  Only frequency residuals enter chi2: the
     amplitudes carry an unknown strike force and sensor gain per record and
     mode, so they pair modes but do not measure them.
     """
