@@ -2,6 +2,7 @@
 
     python scripts/bench_explicit.py [--cycles 2000] [--sizes 1000 10000] [--cases thesis-sled car]
                                      [--dt2ms DT [--dt2ms-limit F]] [--subcycle N] [--cpu]
+                                     [--at T]
 
 Prints, for the thesis-sled coupled case (decks/baja-car/thesis-sled/
 sled.dat + loose.ain) and the car alone (decks/baja-car/car.dat), the
@@ -17,6 +18,9 @@ projected wall time of a 1 s event at the run's step and at the DT2MS
 targets 5, 8, 10 us (mass scaling changes the step, not the cost per
 cycle; ``--dt2ms`` runs the cases mass-scaled, to measure that).
 ``--sizes`` adds the kernels on synthetic meshes of that many elements.
+``--at T`` runs the coupled case untimed to the simulated time T [s] first
+and times the cycles after it (late in an event the occupant's contacts and
+belts are active, which the first cycles do not show).
 One thread; a script, not a timed test (the machines are noisy:
 read the split and the ratios, which one run measures together; on a
 machine busy with other work ``--cpu`` times everything by the process's
@@ -227,9 +231,10 @@ def _mass_scaling(model, dt2ms, limit):
     return {"mass_scaling": mass_scaling_from_model(model, dt2ms, limit)}
 
 
-def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1):
+def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1, at=0.0):
     """The thesis-sled coupled case: the split of `CoupledRun.cycle`
-    (``subcycle``: FE cycles per occupant step, as OCCSUB)."""
+    (``subcycle``: FE cycles per occupant step, as OCCSUB) over ``cycles``
+    cycles after the simulated time ``at`` [s]."""
     import bajadyn.coupled.run as R
     from bajadyn.ain import read_ain
     from bajadyn.coupled.instruments import Instruments
@@ -252,11 +257,17 @@ def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1):
     tm = _Timer()
     ctl.max_cycles = 30                      # warm (compiled already: the cache)
     cr.run()
+    if at > 0:                               # untimed, to the window's start
+        while cr.fst.t < at:
+            ctl.max_cycles = cr.fst.cycle + max(1, min(20000, int((at - cr.fst.t)
+                                                                  / max(cr.fst.dt_prev, 1e-9))))
+            cr.run()
+    n0 = cr.fst.cycle
     tm.wrap(R, "step", "structure")
     for name in ("step_euler", "kinematics"):
         tm.wrap(R.dynamics, name, "occupant")
     tm.wrap(cr, "cycle", "cycle")
-    ctl.max_cycles = 30 + cycles
+    ctl.max_cycles = n0 + cycles
     t0 = CLOCK()
     cr.run()
     wall = CLOCK() - t0
@@ -264,7 +275,8 @@ def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1):
     parts = dict(structure=t.get("structure", 0.0), occupant=t.get("occupant", 0.0))
     parts["coupling"] = t["cycle"] - parts["structure"] - parts["occupant"]
     parts["overhead"] = wall - t["cycle"]
-    name = "thesis-sled coupled" + (f" (occupant every {subcycle} cycles)" if subcycle > 1 else "")
+    name = "thesis-sled coupled" + (f" (occupant every {subcycle} cycles)" if subcycle > 1 else "") \
+        + (f", from t = {at:g} s" if at > 0 else "")
     _print_split(name, cycles, wall, parts, cr.fst.dt_prev, cr.sa, cr.fst)
 
 
@@ -313,6 +325,8 @@ def main(argv=None):
                     help="thesis-sled: the occupant stepped every N FE cycles (OCCSUB N)")
     ap.add_argument("--cpu", action="store_true",
                     help="time by the process's CPU clock instead of the wall clock")
+    ap.add_argument("--at", type=float, default=0.0, metavar="T",
+                    help="thesis-sled: time the cycles after the simulated time T [s]")
     a = ap.parse_args(argv)
     if a.cpu:
         global CLOCK
@@ -325,7 +339,7 @@ def main(argv=None):
         print(f"{n:>9} {bench_beams(n):9.1f} {bench_shells(n):9.1f} {bench_belts(n):9.1f} "
               f"{bench_nodes(n):9.1f}", flush=True)
     if "thesis-sled" in a.cases:
-        bench_coupled(a.cycles, a.dt2ms, a.dt2ms_limit, a.subcycle)
+        bench_coupled(a.cycles, a.dt2ms, a.dt2ms_limit, a.subcycle, a.at)
     if "car" in a.cases:
         bench_car(a.cycles, a.dt2ms, a.dt2ms_limit)
     return 0
