@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..explicit.kernels import JIT
+from ..explicit.kernels import JIT, rot_update
 from .mount import _distribute, _fit
 
 __all__ = ["gather_loads", "occupant_state_ok", "momentum", "vehicle_kinematics",
@@ -263,28 +263,14 @@ def after_occupant_step(n, max_accel, qpos, qvel, qacc, body_acc, keep, f_total,
 def extrapolate_poses(tau, p0, r0, v0, w0, body_pos, body_rot):
     """The first n = len(p0) segments' poses tau [s] after the block start,
     moving with its velocities: body_pos = p0 + tau v0, body_rot = exp(tau
-    [w0]x) r0 (Rodrigues: I + sin a K + (1 - cos a) K^2, K the unit axis'
-    cross-product matrix, a = tau |w0|)."""
-    k = np.zeros((3, 3))
-    rot = np.empty((3, 3))
+    [w0]x) r0 (`explicit.kernels.rot_update`, the one rotation-matrix update)."""
     for s in range(p0.shape[0]):
         for d in range(3):
             body_pos[s, d] = p0[s, d] + tau * v0[s, d]
-        t0, t1, t2 = tau * w0[s, 0], tau * w0[s, 1], tau * w0[s, 2]
-        ang = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        den = 1.0 if ang < 1e-12 else ang
-        a0, a1, a2 = t0 / den, t1 / den, t2 / den
-        k[0, 1], k[0, 2], k[1, 2] = -a2, a1, -a0
-        k[1, 0], k[2, 0], k[2, 1] = a2, -a1, a0
-        sn, cs = math.sin(ang), 1.0 - math.cos(ang)
         for i in range(3):
             for j in range(3):
-                kk = k[i, 0] * k[0, j] + k[i, 1] * k[1, j] + k[i, 2] * k[2, j]
-                rot[i, j] = ((1.0 if i == j else 0.0) + sn * k[i, j]) + cs * kk
-        for i in range(3):
-            for j in range(3):
-                body_rot[s, i, j] = rot[i, 0] * r0[s, 0, j] + rot[i, 1] * r0[s, 1, j] \
-                    + rot[i, 2] * r0[s, 2, j]
+                body_rot[s, i, j] = r0[s, i, j]
+        rot_update(body_rot[s], tau * w0[s, 0], tau * w0[s, 1], tau * w0[s, 2])
 
 
 @njit(**JIT)

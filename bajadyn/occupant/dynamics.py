@@ -78,7 +78,7 @@ from ..jit_cache import kernel_only
 from .contact import _apply, _plane_contacts, _point_velocity, _segment_contacts
 from .harness import _belt_forces
 from .refs import as_ref, entry, unliteral
-from .rotations import (mm3, mmt3, mtm3, mtv3, mv3, quat_integrate,
+from .rotations import (axis_rotation, mm3, mmt3, mtm3, mtv3, mv3, quat_integrate,
                         quat_to_rot, rot_to_quat, skew)
 
 __all__ = ["kinematics", "joint_forces", "aba", "forward", "step_euler", "advance",
@@ -94,11 +94,7 @@ def rel_rotation(jt, a, jframe_parent, jframe_child, qpos):
     qpos address ``a``, joint frames (3, 3) in parent and own axes)."""
     if jt == 1:
         return quat_to_rot(qpos[a:a + 4])
-    th = qpos[a]
-    c = math.cos(th); sn = math.sin(th)
-    ry = np.eye(3)
-    ry[0, 0] = c; ry[0, 2] = sn; ry[2, 0] = -sn; ry[2, 2] = c
-    return mmt3(mm3(jframe_parent, ry), jframe_child)
+    return mmt3(mm3(jframe_parent, axis_rotation(2, qpos[a])), jframe_child)
 
 
 @kernel_only
