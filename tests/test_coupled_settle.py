@@ -359,7 +359,8 @@ def test_subcycle_ratio_4_matches_ratio_1(tmp_path):
                    "its nodes falling at g / DAMP. At DAMP 20 / TMAX 1.2 (with the sub-cycled "
                    "vehicle velocity low-passed: a 45 Hz frame mode grew without it) the "
                    "occupant settles (0.71 mJ, 0.9995 W) and the harness's moving strands are left "
-                   "(2.65 mJ): docs/coupled.md, session 9")
+                   "(2.65 mJ; session 11: 2.0 mJ of it the shoulder strands sliding down the upper "
+                   "arms without tension): docs/coupled.md, sessions 9 and 11")
 def test_seated_car_settles_on_its_weight(tmp_path):
     """The reference car (seated.dat + driver_fe.ain) settled with the deck's
     PARAM,SETTLE: converged (kinetic energy below KE through the window),
