@@ -274,5 +274,13 @@ def test_mirror_images_of_a_symmetric_frame(frame):
     rng = np.random.default_rng(0)
     from types import SimpleNamespace
     cloud = rng.uniform(0.0, 1.0, (50, 3))
-    fake = SimpleNamespace(node_xyz=cloud, node_index=lambda ids: np.asarray(ids) - 1)
+    fake = SimpleNamespace(node_xyz=cloud, node_index=lambda ids: np.asarray(ids) - 1,
+                           spc_dof=np.zeros(0, np.int64))
     assert mirror_images(fake, np.arange(1, 51), [0, 1, 2], 3) == []
+    # a line of GRIDs is symmetric about its middle, but not once one end is clamped
+    line = np.c_[np.linspace(0.0, 1.0, 11), np.zeros(11), np.zeros(11)]
+    free = SimpleNamespace(node_xyz=line, node_index=lambda ids: np.asarray(ids) - 1,
+                           spc_dof=np.zeros(0, np.int64))
+    assert mirror_images(free, np.arange(2, 12), [0], 1) == [9]       # GRID 2 -> GRID 11
+    clamped = SimpleNamespace(**{**vars(free), "spc_dof": np.arange(6)})  # GRID 1 clamped
+    assert mirror_images(clamped, np.arange(2, 12), [0], 1) == []

@@ -457,7 +457,9 @@ def mirror_images(model, grids, picks, n_first, tolerance=0.005, min_share=0.8):
     A frame is often nearly symmetric about a plane through the middle of its
     bounding box, normal to x, y or z: a plane counts when at least
     ``min_share`` of ``grids`` have a GRID within ``tolerance`` [m] of their
-    reflection.  The fixed-shape screen ranks a position and its mirror image
+    reflection and every constrained (SPC) GRID's reflection is a constrained
+    GRID (a cantilever's free end is not the image of its clamped one).  The
+    fixed-shape screen ranks a position and its mirror image
     apart (the baseline's shapes are not symmetric), and frequencies hardly
     tell them apart, so both must be fitted.  Returns the images not already
     in ``picks`` (empty for a frame with no such plane)."""
@@ -468,6 +470,8 @@ def mirror_images(model, grids, picks, n_first, tolerance=0.005, min_share=0.8):
         return []
     tree = cKDTree(xyz)
     middle = 0.5 * (xyz.min(axis=0) + xyz.max(axis=0))
+    fixed = model.node_xyz[np.unique(np.asarray(getattr(model, "spc_dof", ()), np.int64) // 6)]
+    fixed_tree = cKDTree(fixed) if len(fixed) else None
     out = []
     for axis in range(3):
         image = xyz.copy()
@@ -475,6 +479,11 @@ def mirror_images(model, grids, picks, n_first, tolerance=0.005, min_share=0.8):
         dist, idx = tree.query(image)
         if np.mean(dist <= tolerance) < min_share:
             continue
+        if fixed_tree is not None:
+            f_image = fixed.copy()
+            f_image[:, axis] = 2.0 * middle[axis] - f_image[:, axis]
+            if np.max(fixed_tree.query(f_image)[0]) > tolerance:
+                continue
         for i in picks[:n_first]:
             j = int(idx[i])
             if dist[i] <= tolerance and j != i and j not in picks and j not in out:
