@@ -176,20 +176,14 @@ class _Progress:
 
 
 def _region_leads(model, outcomes, n):
-    """The best-chi2 outcome of each of the ``n`` best regions: outcomes sorted by
-    chi2, each kept only if its location is `SPACING` or more from every one kept
-    (finite chi2 only)."""
-    leads = []
-    for o in sorted(outcomes, key=lambda o: o.chi2):
-        if not np.isfinite(o.chi2) or o.location is None:
-            continue
-        here = model.node_xyz[model.node_index(int(o.location))]
-        if all(np.linalg.norm(here - model.node_xyz[model.node_index(int(k.location))]) >= SPACING
-               for k in leads):
-            leads.append(o)
-        if len(leads) >= n:
-            break
-    return leads
+    """The best-chi2 outcome of each of the ``n`` best regions: `fit.pick_candidates`
+    on the outcomes' GRIDs (finite chi2 only, locations `SPACING` apart)."""
+    outs = [o for o in outcomes if o.location is not None]
+    if not outs:
+        return []
+    picks = pick_candidates(model, [int(o.location) for o in outs],
+                            np.array([o.chi2 for o in outs], float), n, SPACING)
+    return [outs[i] for i in picks]
 
 
 def _run(executor, tasks, progress, stage):

@@ -143,7 +143,8 @@ def amplitude_information(amplitude, weights):
     return (x ** 2).sum(axis=0)
 
 
-def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0.5, 2.0)):
+def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0.5, 2.0),
+                       residuals=None):
     """The pairing of a fit on identified modes: the one-to-one assignment of
     least ``sum r_f^2 + info (1 - MAC_w)`` over the pairs plus ``(UNPAIRED_ERROR
     f / sigma_f)^2`` per unpaired measured mode.
@@ -163,6 +164,7 @@ def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0
     MAC 0; the strike forces re-estimated from the pairs above MAC 0.8) can
     still move a MAC abruptly, and chi2 then by up to that mode's ``info``.
     Non-finite similarities or informations count as no similarity.
+    ``residuals``: `frequency_residuals` of these modes when the caller has them.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -173,7 +175,9 @@ def likelihood_pairing(target, f_model, similarity, information, ratio_window=(0
     allowed = (ratio >= np.log(ratio_window[0])) & (ratio <= np.log(ratio_window[1]))
     sim = np.nan_to_num(np.asarray(similarity, float), nan=0.0, posinf=0.0, neginf=0.0)
     info = np.nan_to_num(np.asarray(information, float), nan=0.0, posinf=1e12)
-    cost = frequency_residuals(target, f_model) ** 2 + info[:, None] * (1.0 - sim)
+    if residuals is None:
+        residuals = frequency_residuals(target, f_model)
+    cost = residuals ** 2 + info[:, None] * (1.0 - sim)
     forbidden = 1e300
     cost = np.where(allowed, cost, forbidden)
     dummy = np.full((n_test, n_test), forbidden)
@@ -204,6 +208,7 @@ def evaluate_vectors(freq_hz, vecs, target):
     f_model = f_all[live]
     if vecs is not None:
         vecs = vecs[:, live]
+    r_all = frequency_residuals(target, f_model)        # (n_test, n_model), every pair
     if len(f_model) == 0:
         pairing = None
         paired_j = np.full(target.n_test, -1)
@@ -215,7 +220,8 @@ def evaluate_vectors(freq_hz, vecs, target):
                              vecs, rd.unit_peak(f_model), rd.snr_min, rd.need,
                              amplitude_sigma=rd.amplitude_sigma)
         pairing = likelihood_pairing(target, f_model, ip.pairing.similarity_matrix,
-                                     amplitude_information(target.vectors, ip.weights))
+                                     amplitude_information(target.vectors, ip.weights),
+                                     residuals=r_all)
     else:
         pairing = pair_modes(target.f_test, f_model, target.vectors, vecs, basis=target.basis)
     if pairing is not None:
@@ -229,14 +235,8 @@ def evaluate_vectors(freq_hz, vecs, target):
         if j < 0:
             res_f[i] = UNPAIRED_ERROR * target.f_test[i] / target.sigma_f[i]
             continue
-        fm = f_model[j]
-        paired_f[i] = fm
-        lo, hi = target.f_range[i]
-        if np.isnan(lo):
-            d = fm - target.f_test[i]
-        else:
-            d = fm - lo if fm < lo else (fm - hi if fm > hi else 0.0)
-        res_f[i] = d / target.sigma_f[i]
+        paired_f[i] = f_model[j]
+        res_f[i] = r_all[i, j]
     if pairing is not None:
         similarity[pairing.test_index] = pairing.similarity
     parts = [res_f]

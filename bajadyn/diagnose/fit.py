@@ -470,7 +470,7 @@ def mirror_images(model, grids, picks, n_first, tolerance=0.005, min_share=0.8):
         return []
     tree = cKDTree(xyz)
     middle = 0.5 * (xyz.min(axis=0) + xyz.max(axis=0))
-    fixed = model.node_xyz[np.unique(np.asarray(getattr(model, "spc_dof", ()), np.int64) // 6)]
+    fixed = model.node_xyz[np.unique(np.asarray(model.spc_dof, np.int64) // 6)]
     fixed_tree = cKDTree(fixed) if len(fixed) else None
     out = []
     for axis in range(3):
