@@ -259,9 +259,12 @@ def bench_coupled(cycles, dt2ms=None, limit=None, subcycle=1, at=0.0):
     cr.run()
     if at > 0:                               # untimed, to the window's start
         while cr.fst.t < at:
-            ctl.max_cycles = cr.fst.cycle + max(1, min(20000, int((at - cr.fst.t)
-                                                                  / max(cr.fst.dt_prev, 1e-9))))
+            before = cr.fst.cycle
+            ctl.max_cycles = before + max(1, min(20000, int((at - cr.fst.t)
+                                                            / max(cr.fst.dt_prev, 1e-9))))
             cr.run()
+            if cr.fst.cycle == before:       # the run ended (its end time or a stop)
+                raise SystemExit(f"the run stopped at t = {cr.fst.t:g} s, before --at {at:g}")
     n0 = cr.fst.cycle
     tm.wrap(R, "step", "structure")
     for name in ("step_euler", "kinematics"):
